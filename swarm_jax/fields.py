@@ -1,0 +1,168 @@
+"""Force laws of the paper, one small pure function per pair (robot-target, robot-obstacle,
+robot-robot).
+
+Vectors are passed as separate ``x`` and ``y`` component arrays, and every function is
+element-wise: it works on scalars (one pair, the readable reference), and on arrays of any shape
+by broadcasting, e.g. ``(n_robots, n_obstacles, batch)``. This is the layout the batched rollout
+uses (batch on the minor axis, see ``docs/architecture.md``); keeping the laws element-wise means
+the same code serves both.
+
+Singularities (a robot on the target, on an obstacle, or on another robot) go through
+:func:`safe_norm` and ``jnp.where`` on both the branch and its argument, so values and gradients
+stay finite.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from swarm_jax.params import Gains, ModelOptions
+
+Array = jnp.ndarray
+
+_TINY = 1e-12
+
+
+def safe_norm(x: Array, y: Array) -> Array:
+    """``sqrt(x^2 + y^2)`` with value 0 and zero gradient at the origin (double ``where``)."""
+    r2 = x * x + y * y
+    ok = r2 > _TINY
+    return jnp.where(ok, jnp.sqrt(jnp.where(ok, r2, 1.0)), 0.0)
+
+
+def safe_inverse(d: Array, ok: Array) -> Array:
+    """``1/d`` where ``ok``, else 0; ``d`` is never divided where ``ok`` is false."""
+    return jnp.where(ok, 1.0 / jnp.where(ok, d, 1.0), 0.0)
+
+
+# ------------------------------------------------------------------------------------------
+# Target term, eqs. (9)-(10)
+
+
+def target_attraction(dx: Array, dy: Array, g: Gains) -> tuple[Array, Array]:
+    """Attractive field ``F_i^t`` of eq. (10) (with NOTES.md row 1: ``p_i - p_t``).
+
+    ``dx, dy = p_i - p_t``. Inside ``r_tau`` it is a linear spring ``-k_tp/r_tau (p_i - p_t)``,
+    outside a constant-magnitude pull ``-k_tp (p_i - p_t)/||p_i - p_t||``; continuous at
+    ``r_tau``.
+    """
+    d = safe_norm(dx, dy)
+    inside = d < g.r_tau
+    scale = jnp.where(inside, g.k_tp / g.r_tau, g.k_tp * safe_inverse(d, ~inside))
+    return -scale * dx, -scale * dy
+
+
+def target_damping(dvx: Array, dvy: Array, g: Gains) -> tuple[Array, Array]:
+    """Damping term of eq. (9): ``-k_tv (v_i - v_t)``; ``dvx, dvy = v_i - v_t``."""
+    return -g.k_tv * dvx, -g.k_tv * dvy
+
+
+# ------------------------------------------------------------------------------------------
+# Obstacle term, eqs. (11)-(20)
+
+
+def sensed(d: Array, g: Gains) -> Array:
+    """``c_k^o`` of eq. (13): obstacle within the sensing range ``r_beta`` (eq. 12)."""
+    return d <= g.r_beta
+
+
+def repulsive_magnitude(d: Array, g: Gains) -> Array:
+    """Signed magnitude of eq. (14) along ``n_k^o`` (positive = away from the obstacle).
+
+    ``((1/d - 1/r_beta) k_op / d^2 - k_od (d - r_beta))`` inside ``r_beta``, 0 outside; 0 at
+    ``d = 0`` (a robot on the obstacle has no defined direction; the event is counted by the
+    metrics instead).
+    """
+    inside = sensed(d, g) & (d > 0)
+    inv = safe_inverse(d, inside)
+    mag = (inv - 1.0 / g.r_beta) * g.k_op * inv * inv - g.k_od * (d - g.r_beta)
+    return jnp.where(inside, mag, 0.0)
+
+
+def repulsive_force(dx: Array, dy: Array, g: Gains) -> tuple[Array, Array]:
+    """``F_k^op`` of eq. (14); ``dx, dy = p_k - p_o``."""
+    d = safe_norm(dx, dy)
+    inv = safe_inverse(d, d > 0)
+    mag = repulsive_magnitude(d, g)
+    return mag * dx * inv, mag * dy * inv
+
+
+def rotation_direction(dx: Array, dy: Array, c_or: Array) -> tuple[Array, Array]:
+    """Unit vector ``n_k^or`` of eq. (16) (NOTES.md row 4).
+
+    ``n_or = c_or ((y_k - y_o)/d, -(x_k - x_o)/d)``: ``n`` turned by -90 degrees, clockwise
+    for ``c_or = +1`` (eq. 17), counter-clockwise for ``c_or = -1``. A robot due east of an
+    obstacle is pushed south when ``c_or = 1``.
+    """
+    d = safe_norm(dx, dy)
+    inv = safe_inverse(d, d > 0)
+    return c_or * dy * inv, -c_or * dx * inv
+
+
+def rotational_gain(
+    ftop_x: Array,
+    ftop_y: Array,
+    nor_x: Array,
+    nor_y: Array,
+    g: Gains,
+    norm: Array | None = None,
+) -> Array:
+    """``w_k^o = (1 + c) ||F_top||`` of eqs. (18)-(20).
+
+    ``c = c1`` when the angle between ``F_top`` and ``n_or`` is in ``[0, pi/2)``, i.e. when
+    their dot product is positive (NOTES.md row 6), else ``c2``. ``norm`` overrides
+    ``||F_top||`` (the ``sum_of_norms`` reading of row 5b passes ``||F_t|| + ||F_op||``).
+    """
+    c = jnp.where(ftop_x * nor_x + ftop_y * nor_y > 0, g.c1, g.c2)
+    if norm is None:
+        norm = safe_norm(ftop_x, ftop_y)
+    return (1.0 + c) * norm
+
+
+# ------------------------------------------------------------------------------------------
+# Link term, eqs. (21)-(25)
+
+
+def link_kd(g: Gains, opts: ModelOptions) -> Array:
+    """The balance constant ``k_d`` under the reading ``opts.link_kd`` (NOTES.md row 7).
+
+    * ``eq25_printed``: ``k_2j (r1 - r0) r0^2 / k_1j - k_1j / r1`` (eq. 25 as printed);
+    * ``eq24_zero_at_r1``: ``k_2j (r1 - r0) r1^2 / k_1j - k_1j / r1`` (eq. 24 solved for a
+      zero of the force at ``d = r1``);
+    * ``zero_at_r0``: ``-k_1j / r0`` (the zero at ``r0`` that Sec. III-C describes; eq. 25
+      with ``r1 = r0``).
+
+    ``opts.link_kd_sign = "potential"`` returns ``-k_d``, so that the force keeps the sign the
+    potential (23) implies while eq. (24)'s ``+k_d`` stays the written form.
+    """
+    if opts.link_kd == "eq25_printed":
+        kd = g.k_2j * (g.r1 - g.r0) * g.r0**2 / g.k_1j - g.k_1j / g.r1
+    elif opts.link_kd == "eq24_zero_at_r1":
+        kd = g.k_2j * (g.r1 - g.r0) * g.r1**2 / g.k_1j - g.k_1j / g.r1
+    else:
+        kd = -g.k_1j / g.r0
+    return -kd if opts.link_kd_sign == "potential" else kd
+
+
+def link_magnitude(d: Array, kd: Array, g: Gains) -> Array:
+    """Signed magnitude of eq. (24) along ``n_i^j`` (positive = repulsive), without ``c_i^j``.
+
+    ``(k_1j/d + k_d) k_1j/d^2 - k_2j (d - r0)``; 0 at ``d = 0`` (coincident robots have no
+    defined direction; counted as a collision by the metrics).
+    """
+    ok = d > 0
+    inv = safe_inverse(d, ok)
+    return jnp.where(ok, (g.k_1j * inv + kd) * g.k_1j * inv * inv - g.k_2j * (d - g.r0), 0.0)
+
+
+def linked(d: Array, g: Gains) -> Array:
+    """``c_i^j`` of eq. (22): robot j within the neighbour radius ``r_alpha`` (eq. 2)."""
+    return d <= g.r_alpha
+
+
+def link_force(dx: Array, dy: Array, kd: Array, g: Gains) -> tuple[Array, Array]:
+    """``F_i^j`` of eq. (24) for a linked pair; ``dx, dy = p_i - p_j``. Equal and opposite."""
+    d = safe_norm(dx, dy)
+    inv = safe_inverse(d, d > 0)
+    mag = jnp.where(linked(d, g), link_magnitude(d, kd, g), 0.0)
+    return mag * dx * inv, mag * dy * inv

@@ -1,0 +1,269 @@
+"""Parameters (pytrees of floats) and static model options (the paper readings).
+
+Three kinds of inputs are kept apart (see ``docs/architecture.md``):
+
+* :class:`ModelOptions` and :class:`SimOptions` are *static*: hashable, they decide the
+  compiled program (which reading of an ambiguous equation, which integrator, how many steps).
+* :class:`Params` is a pytree of float arrays only. Thousands of variants differ in it, so every
+  leaf may carry a batch shape; nothing in it decides a shape.
+* The scenario (:mod:`swarm_jax.scenarios`) and the state (:mod:`swarm_jax.rollout`) are data.
+
+Symbols follow the paper (Table I); ``docs/parameters.md`` maps every name to its symbol.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+
+
+def _pytree_dataclass(cls):
+    """Frozen dataclass registered as a pytree whose fields are all data leaves."""
+    cls = dataclass(frozen=True)(cls)
+    names = [f.name for f in fields(cls)]
+    return jax.tree_util.register_dataclass(cls, data_fields=names, meta_fields=[])
+
+
+@_pytree_dataclass
+class Gains:
+    """Controller gains and radii, eqs. (9)-(25), defaults from Table I.
+
+    Values Table I does not give (NOTES.md rows 3, 8) have documented defaults:
+    ``k_ov = 0`` (obstacle damping, eq. 11) and ``r_alpha = 30`` (neighbour radius, eq. 2,
+    must exceed ``r0`` for links to hold a formation).
+    """
+
+    k_tp: float = 2.8  # k_ip^t, eq. (10): attraction to the target
+    k_tv: float = 0.9  # k_iv^t, eq. (9): damping relative to the target velocity
+    r_tau: float = 50.0  # r^tau, eq. (10): slow-down radius around the target
+    k_op: float = 70.0  # k_kp^op, eq. (14): repulsion, 1/d^2 part
+    k_od: float = 1.4  # k_kp^{o delta}, eq. (14): repulsion, linear part
+    r_beta: float = 30.0  # r^beta, eqs. (12)-(14): obstacle sensing range
+    k_ov: float = 0.0  # k_kv^o, eq. (11): obstacle damping (not in Table I)
+    c1: float = 0.7  # eq. (20): rotational gain constant when F_top . n_or > 0
+    c2: float = 1.8  # eq. (20): rotational gain constant otherwise
+    k_1j: float = 50.0  # k_ip^{1j}, eqs. (23)-(25): link repulsion scale
+    k_2j: float = 1.2  # k_ip^{2j}, eqs. (23)-(25): link spring constant
+    k_jv: float = 1.3  # k_iv^j, eq. (21): link damping
+    r0: float = 20.0  # r_0^alpha: desired neighbour distance
+    r1: float = 10.0  # r_1^alpha: "minimum desired distance", used by eq. (25)
+    r_alpha: float = 30.0  # r^alpha, eq. (2): neighbour radius (not in Table I)
+
+
+@_pytree_dataclass
+class SimParams:
+    """Integration parameters: time step and the optional limits of eq. (1) (paper: "limited
+    velocity"). ``inf`` disables a limit."""
+
+    dt: float = 0.05
+    v_max: float = math.inf
+    u_max: float = math.inf
+
+
+@_pytree_dataclass
+class MetricParams:
+    """Thresholds used by the metrics (documented in ``docs/metrics.md``)."""
+
+    goal_radius: float = 25.0  # every robot within this distance of the target -> reached
+    robot_radius: float = 1.0  # robots are discs of this radius for collisions
+    obstacle_radius: float = 0.0  # obstacles are points in the paper
+    stall_speed: float = 0.05  # every robot slower than this ...
+    stall_time: float = 20.0  # ... for this long, away from the target -> stalled
+    settle_time: float = 20.0  # formation reference taken this long after it first connects
+
+
+@_pytree_dataclass
+class Params:
+    """Everything a variant may differ in; leaves are float arrays of any common batch shape."""
+
+    gains: Gains = field(default_factory=Gains)
+    sim: SimParams = field(default_factory=SimParams)
+    metric: MetricParams = field(default_factory=MetricParams)
+
+
+def as_arrays(params: Params, dtype=None) -> Params:
+    """Cast every leaf to a JAX float array (default dtype unless given)."""
+    dtype = dtype or jnp.result_type(float)
+    return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=dtype), params)
+
+
+def flat_params(params: Params) -> dict[str, float]:
+    """``{"gains.c1": 0.7, ...}``: the dotted names used by configs, sweeps and result tables."""
+    out = {}
+    for group in fields(params):
+        sub = getattr(params, group.name)
+        for f in fields(sub):
+            out[f"{group.name}.{f.name}"] = getattr(sub, f.name)
+    return out
+
+
+def replace_flat(params: Params, **updates) -> Params:
+    """Return ``params`` with dotted-name leaves replaced: ``replace_flat(p, **{"gains.c1": x})``."""
+    groups = {g.name: getattr(params, g.name) for g in fields(params)}
+    for name, value in updates.items():
+        group, _, leaf = name.partition(".")
+        if group not in groups or leaf not in {f.name for f in fields(groups[group])}:
+            raise KeyError(f"unknown parameter {name!r}; known: {sorted(flat_params(params))}")
+        groups[group] = dataclasses.replace(groups[group], **{leaf: value})
+    return Params(**groups)
+
+
+PARAM_NAMES: tuple[str, ...] = tuple(flat_params(Params()))
+
+# --------------------------------------------------------------------------------------------
+# Static options: the readings of NOTES.md. Every field is a switch named after what it decides.
+
+def _check_choice(key: str, value, literal) -> None:
+    choices = literal.__args__
+    if value not in choices:
+        raise ValueError(f"{key} must be one of {list(choices)}, got {value!r}")
+
+
+ObstacleSum = Literal["sum", "mean", "own"]
+RotationGainForce = Literal["per_obstacle", "sum_sensed"]
+RotationGainNorm = Literal["vector_sum", "sum_of_norms"]
+LinkKd = Literal["eq25_printed", "eq24_zero_at_r1", "zero_at_r0"]
+LinkKdSign = Literal["force", "potential"]
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Which reading of each ambiguous equation the simulator uses (NOTES.md rows in brackets).
+
+    * ``obstacle_sum`` [2]: eq. (11) sums obstacle forces over **all** robots k (``"sum"``, literal;
+      every robot gets the same term), or their ``"mean"``, or robot i's ``"own"`` forces only.
+    * ``obstacle_damping_sign`` [3]: sign of ``k_kv^o c (v_k - v_o)`` in eq. (11); ``+1`` as printed
+      (adds energy), ``-1`` a true damping. Its gain ``k_ov`` defaults to 0.
+    * ``rotation``: the rotational field (15)-(20) on or off.
+    * ``rotation_gain_force`` [5a]: ``F_op`` in ``F_top = F_t + F_op`` (19) is the one obstacle's
+      force (``"per_obstacle"``) or the sum over the sensed obstacles (``"sum_sensed"``).
+    * ``rotation_gain_norm`` [5b]: ``w = (1+c) ||F_t + F_op||`` (``"vector_sum"``, literal) or
+      ``(1+c)(||F_t|| + ||F_op||)`` (``"sum_of_norms"``).
+    * ``link_kd`` [7]: ``k_d`` from eq. (25) as printed, from eq. (24) solved for a zero at ``r1``,
+      or ``-k_1j / r0`` (zero at ``r0``).
+    * ``link_kd_sign`` [7]: ``+k_d`` as in the force (24) (``"force"``) or ``-k_d`` as in the
+      potential (23) (``"potential"``).
+    """
+
+    obstacle_sum: ObstacleSum = "sum"
+    obstacle_damping_sign: int = 1
+    rotation: bool = True
+    rotation_gain_force: RotationGainForce = "per_obstacle"
+    rotation_gain_norm: RotationGainNorm = "vector_sum"
+    link_kd: LinkKd = "eq25_printed"
+    link_kd_sign: LinkKdSign = "force"
+
+    def __post_init__(self):
+        _check_choice("model.obstacle_sum", self.obstacle_sum, ObstacleSum)
+        if self.obstacle_damping_sign not in (1, -1):
+            raise ValueError(
+                f"model.obstacle_damping_sign must be +1 or -1, got {self.obstacle_damping_sign!r}"
+            )
+        _check_choice("model.rotation_gain_force", self.rotation_gain_force, RotationGainForce)
+        _check_choice("model.rotation_gain_norm", self.rotation_gain_norm, RotationGainNorm)
+        _check_choice("model.link_kd", self.link_kd, LinkKd)
+        _check_choice("model.link_kd_sign", self.link_kd_sign, LinkKdSign)
+
+    def describe(self) -> str:
+        """Compact one-line tag of the reading, recorded beside every result."""
+        return ",".join(f"{f.name}={getattr(self, f.name)}" for f in fields(self))
+
+
+#: The most literal reading of every equation (NOTES.md): what the text prints.
+PAPER_LITERAL = ModelOptions()
+
+#: The project's default reading; chosen by the interpretation study (README, ``docs/readings.md``).
+DEFAULT_MODEL = ModelOptions(
+    obstacle_sum="sum",
+    rotation_gain_force="per_obstacle",
+    rotation_gain_norm="sum_of_norms",
+    link_kd="zero_at_r0",
+)
+
+Integrator = Literal["semi_implicit_euler", "rk4"]
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Static simulation options: they decide the compiled program."""
+
+    n_steps: int = 8000
+    integrator: Integrator = "semi_implicit_euler"
+    record_every: int = 0  # 0: no trajectory; k > 0: record every k-th step
+
+    def __post_init__(self):
+        if not isinstance(self.n_steps, int) or self.n_steps < 1:
+            raise ValueError(f"sim.n_steps must be a positive integer, got {self.n_steps!r}")
+        _check_choice("sim.integrator", self.integrator, Integrator)
+        if not isinstance(self.record_every, int) or self.record_every < 0:
+            raise ValueError(f"sim.record_every must be >= 0, got {self.record_every!r}")
+
+
+# --------------------------------------------------------------------------------------------
+# Validation of parameter values (before anything compiles).
+
+_POSITIVE = (
+    "gains.k_tp",
+    "gains.k_tv",
+    "gains.r_tau",
+    "gains.k_op",
+    "gains.k_od",
+    "gains.r_beta",
+    "gains.k_1j",
+    "gains.k_2j",
+    "gains.k_jv",
+    "gains.r0",
+    "gains.r1",
+    "gains.r_alpha",
+    "sim.dt",
+    "sim.v_max",
+    "sim.u_max",
+    "metric.goal_radius",
+    "metric.stall_speed",
+    "metric.stall_time",
+)
+_NON_NEGATIVE = ("gains.k_ov", "metric.robot_radius", "metric.obstacle_radius", "metric.settle_time")
+
+
+def validate_params(params: Params) -> None:
+    """Raise ``ValueError`` naming the key and the rule for any invalid value.
+
+    Works on scalars and on batched leaves (every element is checked). The rotational constants
+    obey eq. (20)'s rules: ``-1 < c1``, ``0 < c2``, ``c1 < c2``.
+    """
+    import numpy as np
+
+    flat = {k: np.asarray(v, dtype=float) for k, v in flat_params(params).items()}
+    for k, v in flat.items():
+        if np.isnan(v).any() or (np.isinf(v).any() and k not in ("sim.v_max", "sim.u_max")):
+            raise ValueError(f"{k} must be finite, got {v if v.ndim == 0 else v[~np.isfinite(v)][:3]}")
+    for k in _POSITIVE:
+        if (flat[k] <= 0).any():
+            raise ValueError(f"{k} must be > 0, got {_offending(flat[k], flat[k] <= 0)}")
+    for k in _NON_NEGATIVE:
+        if (flat[k] < 0).any():
+            raise ValueError(f"{k} must be >= 0, got {_offending(flat[k], flat[k] < 0)}")
+    c1, c2 = flat["gains.c1"], flat["gains.c2"]
+    if (c1 <= -1).any():
+        raise ValueError(f"gains.c1 must be > -1 (eq. 20), got {_offending(c1, c1 <= -1)}")
+    if (c2 <= 0).any():
+        raise ValueError(f"gains.c2 must be > 0 (eq. 20), got {_offending(c2, c2 <= 0)}")
+    bad = c1 >= c2
+    if np.broadcast_to(bad, np.broadcast_shapes(c1.shape, c2.shape)).any():
+        raise ValueError(
+            f"gains.c1 must be < gains.c2 (eq. 20), got c1={_offending(c1, bad)}, "
+            f"c2={_offending(c2, bad)}"
+        )
+
+
+def _offending(v, bad):
+    import numpy as np
+
+    v = np.broadcast_to(v, np.broadcast_shapes(v.shape, np.shape(bad)))
+    bad = np.broadcast_to(bad, v.shape)
+    return v.item() if v.ndim == 0 else v[bad][:3].tolist()

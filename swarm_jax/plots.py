@@ -1,0 +1,162 @@
+"""Figures: trajectories in the manner of Fig. 6/8, neighbour distances like Fig. 7, a GIF.
+
+Plotting stays out of the numerical modules: everything here takes NumPy arrays of one
+scenario and one trajectory (no batch axis).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+
+from swarm_jax.rollout import Trajectory  # noqa: E402
+from swarm_jax.scenarios import Scenario  # noqa: E402
+
+ROBOT_COLOURS = plt.get_cmap("tab10").colors
+
+
+def _np(x):
+    return np.asarray(x)
+
+
+def _obstacles(scn: Scenario, t: float = 0.0):
+    mask = _np(scn.obstacle_mask).astype(bool)
+    ox = _np(scn.obstacle_x) + _np(scn.obstacle_vx) * t
+    oy = _np(scn.obstacle_y) + _np(scn.obstacle_vy) * t
+    return ox[mask], oy[mask], _np(scn.rotation_dir)[mask]
+
+
+def _links(px, py, r_alpha):
+    """Segments between robots closer than ``r_alpha`` (the links of eq. 22)."""
+    segs = []
+    for i in range(len(px)):
+        for j in range(i + 1, len(px)):
+            if np.hypot(px[i] - px[j], py[i] - py[j]) <= r_alpha:
+                segs.append([(px[i], py[i]), (px[j], py[j])])
+    return segs
+
+
+def plot_trajectory(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: float,
+                    title: str = "", n_snapshots: int = 5, ax=None, metrics: dict | None = None):
+    """Obstacles with their sensing circles, the target, every robot's path, and formation
+    snapshots with their links (Fig. 6/8). Coordinates in the paper's length unit."""
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(8, 7), dpi=150)
+    rmask = _np(scn.robot_mask).astype(bool)
+    px, py = _np(traj.px)[:, rmask], _np(traj.py)[:, rmask]
+    t = _np(traj.t)
+    ox, oy, rot = _obstacles(scn)
+    for x, y in zip(ox, oy, strict=True):
+        ax.add_patch(plt.Circle((x, y), r_beta, color="0.6", fill=False, ls=":", lw=0.7))
+    ax.scatter(ox, oy, s=60, c="k", marker="s", label="obstacle", zorder=3)
+    if len(rot):
+        sense = "clockwise" if rot.mean() > 0 else "counter-clockwise"
+        ax.plot([], [], ls=":", c="0.6", label=f"sensing range $r^\\beta$ ({sense} rotation)")
+    tx = float(scn.target_x) + float(scn.target_vx) * t
+    ty = float(scn.target_y) + float(scn.target_vy) * t
+    ax.plot(tx, ty, c="tab:red", lw=0.8, alpha=0.5)
+    ax.scatter([float(scn.target_x)], [float(scn.target_y)], marker="*", s=300, c="tab:red",
+               label="target", zorder=4)
+    for i in range(px.shape[1]):
+        c = ROBOT_COLOURS[i % 10]
+        ax.plot(np.r_[float(_np(scn.robot_x)[rmask][i]), px[:, i]],
+                np.r_[float(_np(scn.robot_y)[rmask][i]), py[:, i]], c=c, lw=1.2,
+                label=f"robot {i + 1}")
+        ax.scatter([_np(scn.robot_x)[rmask][i]], [_np(scn.robot_y)[rmask][i]], c=[c], marker="o",
+                   s=30, edgecolors="k", zorder=4)
+    snaps = np.linspace(0, len(t) - 1, n_snapshots).round().astype(int)
+    for s in snaps:
+        ax.add_collection(LineCollection(_links(px[s], py[s], r_alpha), colors="0.2", lw=1.0))
+        ax.scatter(px[s], py[s], c=[ROBOT_COLOURS[i % 10] for i in range(px.shape[1])], s=25,
+                   edgecolors="k", zorder=5)
+        ax.annotate(f"t={t[s]:.0f} s", (px[s].mean(), py[s].max() + 6), ha="center", fontsize=7)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (length unit)")
+    ax.set_ylabel("y (length unit)")
+    if metrics:
+        reached = "reached" if metrics.get("reached") else "not reached"
+        ttt = metrics.get("time_to_target")
+        extra = f" at t={ttt:.0f} s" if reached == "reached" and ttt == ttt else ""
+        title = (title + "\n" if title else "") + (
+            f"{reached}{extra}; formation error {metrics.get('formation_error', float('nan')):.2f}; "
+            f"min pair distance {metrics.get('min_pair_distance', float('nan')):.1f}; "
+            f"collisions {int(metrics.get('collisions', 0))}")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    ax.grid(alpha=0.3)
+    return ax.figure if own else ax
+
+
+def plot_distances(scn: Scenario, traj: Trajectory, r0: float, r_alpha: float, ax=None,
+                   title: str = ""):
+    """Distance of every robot pair over time (Fig. 7), with ``r0`` and ``r_alpha`` marked."""
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(8, 4), dpi=150)
+    rmask = _np(scn.robot_mask).astype(bool)
+    px, py = _np(traj.px)[:, rmask], _np(traj.py)[:, rmask]
+    t = _np(traj.t)
+    n = px.shape[1]
+    for i in range(n):
+        for j in range(i + 1, n):
+            ax.plot(t, np.hypot(px[:, i] - px[:, j], py[:, i] - py[:, j]), lw=1.2,
+                    label=f"$d_{{{i + 1}{j + 1}}}$")
+    ax.axhline(r0, c="k", ls="--", lw=0.8, label="$r_0^\\alpha$ (desired)")
+    ax.axhline(r_alpha, c="0.5", ls=":", lw=0.8, label="$r^\\alpha$ (neighbour radius)")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("distance between robots (length unit)")
+    ax.set_ylim(0, max(3 * r_alpha, r0 * 1.5))
+    ax.set_title(title or "Distances between robots (cf. Fig. 7)", fontsize=9)
+    ax.legend(fontsize=7, ncol=4)
+    ax.grid(alpha=0.3)
+    return ax.figure if own else ax
+
+
+def save_gif(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: float, path: Path,
+             frames: int = 80, fps: int = 12) -> Path:
+    """Animate the run (robots, links, obstacles at their current positions) into a GIF."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    rmask = _np(scn.robot_mask).astype(bool)
+    px, py = _np(traj.px)[:, rmask], _np(traj.py)[:, rmask]
+    t = _np(traj.t)
+    idx = np.linspace(0, len(t) - 1, min(frames, len(t))).round().astype(int)
+    fig, ax = plt.subplots(figsize=(6, 5.5), dpi=100)
+    allx = np.r_[px.ravel(), _obstacles(scn)[0], float(scn.target_x)]
+    ally = np.r_[py.ravel(), _obstacles(scn)[1], float(scn.target_y)]
+    pad = 20
+    ax.set_xlim(allx.min() - pad, allx.max() + pad)
+    ax.set_ylim(ally.min() - pad, ally.max() + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (length unit)")
+    ax.set_ylabel("y (length unit)")
+    obs = ax.scatter([], [], s=50, c="k", marker="s")
+    tgt = ax.scatter([], [], marker="*", s=200, c="tab:red")
+    bots = ax.scatter([], [], s=30, c=[ROBOT_COLOURS[i % 10] for i in range(px.shape[1])],
+                      edgecolors="k", zorder=5)
+    links = LineCollection([], colors="0.2", lw=1.0)
+    ax.add_collection(links)
+    label = ax.set_title("")
+
+    def draw(k):
+        s = idx[k]
+        ox, oy, _ = _obstacles(scn, t[s])
+        obs.set_offsets(np.c_[ox, oy])
+        tgt.set_offsets([[float(scn.target_x) + float(scn.target_vx) * t[s],
+                          float(scn.target_y) + float(scn.target_vy) * t[s]]])
+        bots.set_offsets(np.c_[px[s], py[s]])
+        links.set_segments(_links(px[s], py[s], r_alpha))
+        label.set_text(f"t = {t[s]:.1f} s")
+        return obs, tgt, bots, links, label
+
+    anim = FuncAnimation(fig, draw, frames=len(idx), blit=False)
+    anim.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return Path(path)

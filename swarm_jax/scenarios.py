@@ -1,0 +1,332 @@
+"""Scenarios: start positions, obstacles and target, as a pytree of arrays.
+
+The paper's two cases are fixed layouts (Sec. IV). Procedural families are pure functions of a
+PRNG key and a static :class:`ScenarioSpec` (``make_u_trap(key, spec)``), so a batch is a
+``vmap`` over keys and any variant is rebuilt from its seed and index.
+
+Different numbers of robots or obstacles share one compiled program through padding: every
+scenario carries ``robot_mask`` and ``obstacle_mask`` and inactive entries exert and feel no force.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Scenario:
+    """One environment. Shapes for one scenario (a batch adds a leading axis to every leaf).
+
+    robot_x, robot_y, robot_mask: (n_robots,) start positions, active robots.
+    obstacle_x, obstacle_y, obstacle_vx, obstacle_vy, obstacle_mask: (n_obstacles,) positions at
+        t = 0, velocities ``v_o`` (eq. 11), active obstacles.
+    rotation_dir: (n_obstacles,) ``c_or`` of eq. (17): +1 clockwise, -1 counter-clockwise.
+    target_x, target_y, target_vx, target_vy: () target at t = 0 and its velocity ``v_t`` (eq. 9).
+    is_trap: () 1.0 for trap families (escape is defined), else 0.0.
+    """
+
+    robot_x: jax.Array
+    robot_y: jax.Array
+    robot_mask: jax.Array
+    obstacle_x: jax.Array
+    obstacle_y: jax.Array
+    obstacle_vx: jax.Array
+    obstacle_vy: jax.Array
+    obstacle_mask: jax.Array
+    rotation_dir: jax.Array
+    target_x: jax.Array
+    target_y: jax.Array
+    target_vx: jax.Array
+    target_vy: jax.Array
+    is_trap: jax.Array
+
+    @property
+    def n_robots(self) -> int:
+        return self.robot_x.shape[-1]
+
+    @property
+    def n_obstacles(self) -> int:
+        return self.obstacle_x.shape[-1]
+
+
+def from_points(
+    robots,
+    obstacles,
+    target,
+    rotation: float | list[float] = 1.0,
+    target_velocity=(0.0, 0.0),
+    obstacle_velocity=None,
+    is_trap: bool = False,
+) -> Scenario:
+    """Build one scenario from plain coordinates (lists of ``(x, y)``); validated first."""
+    robots = np.asarray(robots, dtype=float).reshape(-1, 2)
+    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 2)
+    target = np.asarray(target, dtype=float).reshape(2)
+    m = obstacles.shape[0]
+    vel = np.zeros((m, 2)) if obstacle_velocity is None else np.asarray(obstacle_velocity, float)
+    vel = np.broadcast_to(vel.reshape(-1, 2) if vel.size else vel, (m, 2))
+    rot = np.broadcast_to(np.asarray(rotation, dtype=float), (m,))
+    tv = np.asarray(target_velocity, dtype=float).reshape(2)
+    if robots.shape[0] < 2:
+        raise ValueError(f"scenario.robots needs at least two robots (N >= 2), got {len(robots)}")
+    for name, arr in [("robots", robots), ("obstacles", obstacles), ("target", target),
+                      ("target_velocity", tv), ("obstacle_velocity", vel)]:
+        if not np.isfinite(arr).all():
+            raise ValueError(f"scenario.{name} has non-finite coordinates: {arr.tolist()}")
+    if not np.isin(rot, (-1.0, 1.0)).all():
+        raise ValueError(f"scenario.rotation must be +1 (cw) or -1 (ccw) per obstacle, got {rot}")
+    f = jnp.result_type(float)
+    return Scenario(
+        robot_x=jnp.asarray(robots[:, 0], f),
+        robot_y=jnp.asarray(robots[:, 1], f),
+        robot_mask=jnp.ones(robots.shape[0], bool),
+        obstacle_x=jnp.asarray(obstacles[:, 0], f),
+        obstacle_y=jnp.asarray(obstacles[:, 1], f),
+        obstacle_vx=jnp.asarray(vel[:, 0], f),
+        obstacle_vy=jnp.asarray(vel[:, 1], f),
+        obstacle_mask=jnp.ones(m, bool),
+        rotation_dir=jnp.asarray(rot, f),
+        target_x=jnp.asarray(target[0], f),
+        target_y=jnp.asarray(target[1], f),
+        target_vx=jnp.asarray(tv[0], f),
+        target_vy=jnp.asarray(tv[1], f),
+        is_trap=jnp.asarray(float(is_trap), f),
+    )
+
+
+# ------------------------------------------------------------------------------------------
+# The paper's cases (Sec. IV)
+
+PAPER_ROBOTS_U = [(20, 180), (30, 230), (40, 170), (10, 210)]
+PAPER_U_OBSTACLES_PRINTED = [
+    (200, 150), (200, 180), (200, 210), (200, 400), (180, 135),
+    (160, 135), (140, 135), (180, 255), (180, 255), (160, 255),
+]
+#: NOTES.md row 10: p_o4 = (200, 240); p_o8..p_o10 mirror p_o5..p_o7 at y = 255.
+PAPER_U_OBSTACLES_CORRECTED = [
+    (200, 150), (200, 180), (200, 210), (200, 240), (180, 135),
+    (160, 135), (140, 135), (180, 255), (160, 255), (140, 255),
+]
+PAPER_U_TARGET = (280, 180)
+
+PAPER_ROBOTS_WALL = [(10, 340), (30, 290), (40, 320), (60, 360)]
+PAPER_WALL_OBSTACLES = [
+    (230, 240), (230, 270), (230, 300), (230, 330), (140, 240),
+    (170, 240), (200, 240), (140, 150), (140, 180), (140, 210),
+]
+PAPER_WALL_TARGET = (300, 300)
+
+
+def paper_u_trap(corrected: bool = True) -> Scenario:
+    """Case 1 (Fig. 6): U-shaped obstacle, clockwise rotation, target (280, 180)."""
+    obstacles = PAPER_U_OBSTACLES_CORRECTED if corrected else PAPER_U_OBSTACLES_PRINTED
+    return from_points(PAPER_ROBOTS_U, obstacles, PAPER_U_TARGET, rotation=1.0, is_trap=True)
+
+
+def paper_wall() -> Scenario:
+    """Case 2 (Fig. 8): wall of ten obstacles, counter-clockwise rotation, target (300, 300)."""
+    return from_points(PAPER_ROBOTS_WALL, PAPER_WALL_OBSTACLES, PAPER_WALL_TARGET, rotation=-1.0,
+                       is_trap=True)
+
+
+# ------------------------------------------------------------------------------------------
+# Procedural families
+
+Family = Literal["u_trap", "wall", "l_shape", "clutter", "open"]
+Rotation = Literal["cw", "ccw", "random"]
+FAMILIES: tuple[str, ...] = Family.__args__
+PAPER_CASES = {
+    "paper_u_trap": lambda: paper_u_trap(True),
+    "paper_u_trap_printed": lambda: paper_u_trap(False),
+    "paper_wall": paper_wall,
+}
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """Static description of a procedural family; ranges are ``(low, high)``, sampled uniformly.
+
+    Geometry is built in a canonical frame (the obstacle opens towards -x, the target lies at +x
+    behind it), then rotated by ``orientation_deg`` about the obstacle and moved to ``center``.
+    """
+
+    family: Family = "u_trap"
+    n_robots: int = 4
+    n_obstacles: int = 16  # padded maximum; obstacles that do not fit are masked out
+    rotation: Rotation = "random"
+    center: tuple[float, float] = (200.0, 200.0)
+    position_jitter: float = 20.0  # the obstacle centre moves uniformly within this radius
+    mouth_width: tuple[float, float] = (90.0, 140.0)  # U-trap opening (also wall length)
+    depth: tuple[float, float] = (40.0, 80.0)  # U-trap arm length (also L-shape arm)
+    orientation_deg: tuple[float, float] = (-30.0, 30.0)
+    spacing: tuple[float, float] = (18.0, 26.0)  # distance between neighbouring obstacles
+    start_distance: tuple[float, float] = (120.0, 160.0)  # start cluster from the obstacle
+    target_distance: tuple[float, float] = (60.0, 100.0)  # target behind the obstacle
+    cluster_size: float = 50.0  # robots start uniformly in a square of this side
+    clutter_box: float = 140.0  # clutter: obstacles uniform in a square of this side
+
+    def __post_init__(self):
+        if self.family not in FAMILIES:
+            raise ValueError(f"scenario.family must be one of {list(FAMILIES)}, got {self.family!r}")
+        if self.rotation not in Rotation.__args__:
+            raise ValueError(f"scenario.rotation must be cw, ccw or random, got {self.rotation!r}")
+        if self.n_robots < 2:
+            raise ValueError(f"scenario.n_robots must be >= 2 (N >= 2), got {self.n_robots}")
+        if self.n_obstacles < 1:
+            raise ValueError(f"scenario.n_obstacles must be >= 1, got {self.n_obstacles}")
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, tuple) and f.name != "center":
+                lo, hi = v
+                if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+                    raise ValueError(f"scenario.{f.name} must be a finite range low <= high, got {v}")
+                if f.name in ("mouth_width", "depth", "spacing", "start_distance") and lo <= 0:
+                    raise ValueError(f"scenario.{f.name} must be > 0, got {v}")
+
+
+def _uniform(key, rng: tuple[float, float], shape=()):
+    return jax.random.uniform(key, shape, minval=rng[0], maxval=rng[1])
+
+
+def _polyline_points(vertices: jax.Array, spacing, n: int):
+    """``n`` candidate points every ``spacing`` along a polyline (k, 2); mask those past its end."""
+    seg = vertices[1:] - vertices[:-1]
+    seg_len = jnp.linalg.norm(seg, axis=-1)
+    cum = jnp.concatenate([jnp.zeros(1), jnp.cumsum(seg_len)])
+    s = jnp.arange(n) * spacing
+    idx = jnp.clip(jnp.searchsorted(cum, s, side="right") - 1, 0, seg.shape[0] - 1)
+    frac = (s - cum[idx]) / seg_len[idx]
+    pts = vertices[idx] + frac[:, None] * seg[idx]
+    return pts, s <= cum[-1] + 1e-6
+
+
+def _obstacle_polyline(spec: ScenarioSpec, key) -> jax.Array:
+    """Canonical-frame polyline of the family (obstacle back at x = 0, opening towards -x)."""
+    kw, kd = jax.random.split(key)
+    w = _uniform(kw, spec.mouth_width)
+    d = _uniform(kd, spec.depth)
+    if spec.family == "u_trap":  # arm, back wall, arm
+        return jnp.array([[-1.0, 0.0], [0.0, 0.0], [0.0, 0.0], [-1.0, 0.0]]) * d + jnp.array(
+            [[0.0, -0.5], [0.0, -0.5], [0.0, 0.5], [0.0, 0.5]]) * w
+    if spec.family == "l_shape":  # back wall, one arm
+        return jnp.stack([jnp.array([0.0, 0.5]) * w, jnp.array([0.0, -0.5]) * w,
+                          jnp.array([-1.0, -0.5]) * jnp.stack([d, w])])
+    # wall
+    return jnp.array([[0.0, -0.5], [0.0, 0.5]]) * w
+
+
+def make_scenario(key: jax.Array, spec: ScenarioSpec) -> Scenario:
+    """One procedural scenario of ``spec.family``: a pure function of ``key``.
+
+    Robots start in a square cluster ``start_distance`` in front of the obstacle, the target
+    lies ``target_distance`` behind it. Batch with ``jax.vmap(lambda k: make_scenario(k, spec))``.
+    """
+    k_geo, k_sp, k_rot, k_pos, k_start, k_cl, k_tg, k_dir, k_clut = jax.random.split(key, 9)
+    m = spec.n_obstacles
+    if spec.family == "clutter":
+        pts = (jax.random.uniform(k_clut, (m, 2)) - 0.5) * spec.clutter_box
+        omask = jnp.ones(m, bool)
+    elif spec.family == "open":
+        pts = jnp.zeros((m, 2))
+        omask = jnp.zeros(m, bool)
+    else:
+        verts = _obstacle_polyline(spec, k_geo)
+        pts, omask = _polyline_points(verts, _uniform(k_sp, spec.spacing), m)
+    start_d = _uniform(k_start, spec.start_distance)
+    depth_hint = spec.depth[1] if spec.family in ("u_trap", "l_shape") else 0.0
+    start = jnp.array([-depth_hint, 0.0]) - jnp.stack([start_d, 0.0])
+    robots = start + (jax.random.uniform(k_cl, (spec.n_robots, 2)) - 0.5) * spec.cluster_size
+    target = jnp.stack([_uniform(k_tg, spec.target_distance), 0.0])
+    theta = jnp.deg2rad(_uniform(k_rot, spec.orientation_deg))
+    rot = jnp.array([[jnp.cos(theta), -jnp.sin(theta)], [jnp.sin(theta), jnp.cos(theta)]])
+    r = jnp.sqrt(jax.random.uniform(k_pos)) * spec.position_jitter
+    phi = jax.random.uniform(jax.random.fold_in(k_pos, 1)) * 2 * jnp.pi
+    centre = jnp.asarray(spec.center) + r * jnp.stack([jnp.cos(phi), jnp.sin(phi)])
+    place = lambda p: p @ rot.T + centre  # noqa: E731
+    robots, pts, target = place(robots), place(pts), place(target)
+    if spec.rotation == "random":
+        c_or = jnp.where(jax.random.bernoulli(k_dir), 1.0, -1.0)
+    else:
+        c_or = jnp.asarray(1.0 if spec.rotation == "cw" else -1.0)
+    f = jnp.result_type(float)
+    zeros_m = jnp.zeros(m, f)
+    return Scenario(
+        robot_x=robots[:, 0].astype(f), robot_y=robots[:, 1].astype(f),
+        robot_mask=jnp.ones(spec.n_robots, bool),
+        obstacle_x=jnp.where(omask, pts[:, 0], 0.0).astype(f),
+        obstacle_y=jnp.where(omask, pts[:, 1], 0.0).astype(f),
+        obstacle_vx=zeros_m, obstacle_vy=zeros_m, obstacle_mask=omask,
+        rotation_dir=jnp.full(m, c_or, f),
+        target_x=target[0].astype(f), target_y=target[1].astype(f),
+        target_vx=jnp.zeros((), f), target_vy=jnp.zeros((), f),
+        is_trap=jnp.asarray(float(spec.family in ("u_trap", "l_shape")), f),
+    )
+
+
+def make_batch(spec: ScenarioSpec, seed: int, count: int) -> Scenario:
+    """``count`` scenarios of one family; scenario ``i`` uses ``fold_in(PRNGKey(seed), i)``."""
+    if count < 1:
+        raise ValueError(f"scenario.count must be >= 1, got {count}")
+    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(seed), i))(jnp.arange(count))
+    return jax.jit(jax.vmap(lambda k: make_scenario(k, spec)))(keys)
+
+
+# ------------------------------------------------------------------------------------------
+# Padding and stacking
+
+
+def pad(scn: Scenario, n_robots: int, n_obstacles: int) -> Scenario:
+    """Pad the last axis of robot and obstacle leaves to the given counts with masked entries.
+
+    Padded robots sit at distinct far-away points (they never interact: masks exclude them).
+    """
+    n, m = scn.n_robots, scn.n_obstacles
+    if n_robots < n or n_obstacles < m:
+        raise ValueError(f"cannot pad ({n} robots, {m} obstacles) down to ({n_robots}, {n_obstacles})")
+
+    def grow(x, k, fill):
+        widths = [(0, 0)] * (x.ndim - 1) + [(0, k)]
+        return jnp.pad(x, widths, constant_values=fill)
+
+    far = 1e6 + 10.0 * jnp.arange(n_robots - n)
+    far = jnp.broadcast_to(far, scn.robot_x.shape[:-1] + far.shape)
+    return Scenario(
+        robot_x=jnp.concatenate([scn.robot_x, far.astype(scn.robot_x.dtype)], axis=-1),
+        robot_y=grow(scn.robot_y, n_robots - n, 1e6),
+        robot_mask=grow(scn.robot_mask, n_robots - n, False),
+        obstacle_x=grow(scn.obstacle_x, n_obstacles - m, 0.0),
+        obstacle_y=grow(scn.obstacle_y, n_obstacles - m, 0.0),
+        obstacle_vx=grow(scn.obstacle_vx, n_obstacles - m, 0.0),
+        obstacle_vy=grow(scn.obstacle_vy, n_obstacles - m, 0.0),
+        obstacle_mask=grow(scn.obstacle_mask, n_obstacles - m, False),
+        rotation_dir=grow(scn.rotation_dir, n_obstacles - m, 1.0),
+        target_x=scn.target_x, target_y=scn.target_y,
+        target_vx=scn.target_vx, target_vy=scn.target_vy, is_trap=scn.is_trap,
+    )
+
+
+def stack(scenarios: list[Scenario]) -> Scenario:
+    """Concatenate scenarios (single or batched) along a leading batch axis, padding to fit."""
+    batched = [jax.tree_util.tree_map(lambda x: x[None], s) if s.robot_x.ndim == 1 else s
+               for s in scenarios]
+    n = max(s.n_robots for s in batched)
+    m = max(s.n_obstacles for s in batched)
+    padded = [pad(s, n, m) for s in batched]
+    return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs, axis=0), *padded)
+
+
+def batch_size(scn: Scenario) -> int:
+    """Number of scenarios in a batched ``Scenario`` (1 for a single one)."""
+    return 1 if scn.robot_x.ndim == 1 else scn.robot_x.shape[0]
+
+
+def take(scn: Scenario, i) -> Scenario:
+    """Scenario(s) ``i`` of a batch."""
+    return jax.tree_util.tree_map(lambda x: x[i], scn)

@@ -69,31 +69,38 @@ def target_term(k: Kinematics, w: World, g: Gains):
 def obstacle_term(k: Kinematics, w: World, g: Gains, field_t, opts: ModelOptions):
     """``f_i^o`` of eq. (11): repulsion (14) + rotation (15)-(20) + damping, shared by the swarm.
 
-    Returns the term for every robot, ``(n, *B)`` each, and the robot-obstacle distances.
+    Returns the term for every robot, ``(n, *B)`` each, the robot-obstacle distances and their
+    validity mask.
     """
-    dx = k.px[:, None] - w.ox[None]
-    dy = k.py[:, None] - w.oy[None]
-    d = F.safe_norm(dx, dy)
+    d, inv, nx, ny = F.unit(k.px[:, None] - w.ox[None], k.py[:, None] - w.oy[None])
     active = w.rmask[:, None] & w.omask[None]
     c = F.sensed(d, g) & active  # c_k^o, eq. (13)
-    mag = jnp.where(c, F.repulsive_magnitude(d, g), 0.0)
-    inv = F.safe_inverse(d, d > 0)
-    fopx, fopy = mag * dx * inv, mag * dy * inv
-    fx, fy = fopx, fopy
+    mag = jnp.where(c, F.repulsive_magnitude(d, inv, g), 0.0)
+    fx, fy = mag * nx, mag * ny  # F_k^op, eq. (14)
     if opts.rotation:
-        ftx, fty = field_t[0][:, None], field_t[1][:, None]
-        if opts.rotation_gain_force == "sum_sensed":  # NOTES.md row 5a
-            sopx, sopy = fopx.sum(1, keepdims=True), fopy.sum(1, keepdims=True)
+        ftx, fty = field_t[0][:, None], field_t[1][:, None]  # F_k^t(p_k), eq. (19)
+        norx, nory = F.rotation_direction(nx, ny, w.c_or[None])
+        if opts.rotation_gain_force == "per_obstacle":  # NOTES.md row 5a
+            # F_op lies along n, perpendicular to n_or: F_top . n_or = F_t . n_or, and
+            # ||F_op|| = |mag|. Exact identities that save a square root per pair.
+            dot = ftx * norx + fty * nory
+            if opts.rotation_gain_norm == "sum_of_norms":  # row 5b
+                norm = F.safe_norm(ftx, fty) + jnp.abs(mag)
+            else:
+                norm = F.safe_norm(ftx + fx, fty + fy)
         else:
-            sopx, sopy = fopx, fopy
-        norm = None
-        if opts.rotation_gain_norm == "sum_of_norms":  # NOTES.md row 5b
-            norm = F.safe_norm(ftx, fty) + F.safe_norm(sopx, sopy)
-        norx, nory = F.rotation_direction(dx, dy, w.c_or[None])
-        wgain = jnp.where(c, F.rotational_gain(ftx + sopx, fty + sopy, norx, nory, g, norm), 0.0)
+            sx, sy = ftx + fx.sum(1, keepdims=True), fty + fy.sum(1, keepdims=True)
+            dot = sx * norx + sy * nory
+            if opts.rotation_gain_norm == "sum_of_norms":
+                norm = F.safe_norm(ftx, fty) + F.safe_norm(sx - ftx, sy - fty)
+            else:
+                norm = F.safe_norm(sx, sy)
+        wgain = jnp.where(c, F.rotational_gain(dot, norm, g), 0.0)  # w_k^o c_k^o, eq. (15)
         fx, fy = fx + wgain * norx, fy + wgain * nory
-    # eq. (11) damping, sign as a switch (NOTES.md row 3); k_ov = 0 by default.
-    damp = opts.obstacle_damping_sign * g.k_ov * c
+    # eq. (11) damping k_kv^o c_k^o (v_k - v_o); its sign is a switch (NOTES.md row 3) and
+    # k_ov = 0 by default. Kept inside the pair sum: one reduction per component is what
+    # costs on CPU, not the element-wise terms.
+    damp = jnp.where(c, opts.obstacle_damping_sign * g.k_ov, 0.0)
     fx = fx + damp * (k.vx[:, None] - w.ovx[None])
     fy = fy + damp * (k.vy[:, None] - w.ovy[None])
     per_robot_x, per_robot_y = fx.sum(1), fy.sum(1)  # sum over obstacles o
@@ -110,17 +117,15 @@ def obstacle_term(k: Kinematics, w: World, g: Gains, field_t, opts: ModelOptions
 
 def link_term(k: Kinematics, w: World, g: Gains, kd):
     """``f_i^j`` of eq. (21): link forces (24) and damping over the neighbours. ``(n, *B)`` each."""
-    dx = k.px[:, None] - k.px[None]
-    dy = k.py[:, None] - k.py[None]
-    d = F.safe_norm(dx, dy)
+    d, inv, nx, ny = F.unit(k.px[:, None] - k.px[None], k.py[:, None] - k.py[None])
     n = k.px.shape[0]
     eye = jnp.eye(n, dtype=bool).reshape((n, n) + (1,) * (k.px.ndim - 1))
     c = F.linked(d, g) & ~eye & w.rmask[:, None] & w.rmask[None]  # c_i^j, eq. (22)
-    mag = jnp.where(c, F.link_magnitude(d, kd, g), 0.0)
-    inv = F.safe_inverse(d, d > 0)
-    fx = mag * dx * inv - g.k_jv * c * (k.vx[:, None] - k.vx[None])
-    fy = mag * dy * inv - g.k_jv * c * (k.vy[:, None] - k.vy[None])
-    return (fx.sum(1), fy.sum(1)), d, c
+    mag = jnp.where(c, F.link_magnitude(d, inv, kd, g), 0.0)
+    damp = jnp.where(c, g.k_jv, 0.0)
+    fx = (mag * nx - damp * (k.vx[:, None] - k.vx[None])).sum(1)
+    fy = (mag * ny - damp * (k.vy[:, None] - k.vy[None])).sum(1)
+    return (fx, fy), d, c
 
 
 def control_input(k: Kinematics, w: World, g: Gains, opts: ModelOptions):

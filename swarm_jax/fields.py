@@ -14,6 +14,7 @@ stay finite.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from swarm_jax.params import Gains, ModelOptions
@@ -33,6 +34,17 @@ def safe_norm(x: Array, y: Array) -> Array:
 def safe_inverse(d: Array, ok: Array) -> Array:
     """``1/d`` where ``ok``, else 0; ``d`` is never divided where ``ok`` is false."""
     return jnp.where(ok, 1.0 / jnp.where(ok, d, 1.0), 0.0)
+
+
+def unit(dx: Array, dy: Array) -> tuple[Array, Array, Array, Array]:
+    """``(d, inv, nx, ny)``: length, its inverse and the unit vector of ``(dx, dy)``.
+
+    One square root and one division per pair; ``inv``, ``nx`` and ``ny`` are 0 at the origin.
+    """
+    r2 = dx * dx + dy * dy
+    ok = r2 > _TINY
+    inv = jnp.where(ok, jax.lax.rsqrt(jnp.where(ok, r2, 1.0)), 0.0)
+    return r2 * inv, inv, dx * inv, dy * inv
 
 
 # ------------------------------------------------------------------------------------------
@@ -66,57 +78,52 @@ def sensed(d: Array, g: Gains) -> Array:
     return d <= g.r_beta
 
 
-def repulsive_magnitude(d: Array, g: Gains) -> Array:
+def repulsive_magnitude(d: Array, inv: Array, g: Gains) -> Array:
     """Signed magnitude of eq. (14) along ``n_k^o`` (positive = away from the obstacle).
 
-    ``((1/d - 1/r_beta) k_op / d^2 - k_od (d - r_beta))`` inside ``r_beta``, 0 outside; 0 at
-    ``d = 0`` (a robot on the obstacle has no defined direction; the event is counted by the
-    metrics instead).
+    ``(1/d - 1/r_beta) k_op / d^2 - k_od (d - r_beta)`` inside ``r_beta``, 0 outside and at
+    ``d = 0`` (a robot on the obstacle has no defined direction; the metrics count the event).
+    ``inv`` is ``1/d`` (0 at 0), from :func:`unit`.
     """
-    inside = sensed(d, g) & (d > 0)
-    inv = safe_inverse(d, inside)
     mag = (inv - 1.0 / g.r_beta) * g.k_op * inv * inv - g.k_od * (d - g.r_beta)
-    return jnp.where(inside, mag, 0.0)
+    return jnp.where(sensed(d, g) & (d > 0), mag, 0.0)
 
 
 def repulsive_force(dx: Array, dy: Array, g: Gains) -> tuple[Array, Array]:
     """``F_k^op`` of eq. (14); ``dx, dy = p_k - p_o``."""
-    d = safe_norm(dx, dy)
-    inv = safe_inverse(d, d > 0)
-    mag = repulsive_magnitude(d, g)
-    return mag * dx * inv, mag * dy * inv
+    d, inv, nx, ny = unit(dx, dy)
+    mag = repulsive_magnitude(d, inv, g)
+    return mag * nx, mag * ny
 
 
-def rotation_direction(dx: Array, dy: Array, c_or: Array) -> tuple[Array, Array]:
-    """Unit vector ``n_k^or`` of eq. (16) (NOTES.md row 4).
+def rotation_direction(nx: Array, ny: Array, c_or: Array) -> tuple[Array, Array]:
+    """Unit vector ``n_k^or`` of eq. (16) from ``n_k^o = (nx, ny)`` (NOTES.md row 4).
 
-    ``n_or = c_or ((y_k - y_o)/d, -(x_k - x_o)/d)``: ``n`` turned by -90 degrees, clockwise
-    for ``c_or = +1`` (eq. 17), counter-clockwise for ``c_or = -1``. A robot due east of an
-    obstacle is pushed south when ``c_or = 1``.
+    ``n_or = c_or ((y_k - y_o)/d, -(x_k - x_o)/d) = c_or (ny, -nx)``: ``n`` turned by -90
+    degrees, clockwise for ``c_or = +1`` (eq. 17), counter-clockwise for ``c_or = -1``. A robot
+    due east of an obstacle is pushed south when ``c_or = 1``.
     """
-    d = safe_norm(dx, dy)
-    inv = safe_inverse(d, d > 0)
-    return c_or * dy * inv, -c_or * dx * inv
+    return c_or * ny, -c_or * nx
 
 
-def rotational_gain(
-    ftop_x: Array,
-    ftop_y: Array,
-    nor_x: Array,
-    nor_y: Array,
-    g: Gains,
-    norm: Array | None = None,
-) -> Array:
+def rotational_gain(dot: Array, norm: Array, g: Gains) -> Array:
     """``w_k^o = (1 + c) ||F_top||`` of eqs. (18)-(20).
 
-    ``c = c1`` when the angle between ``F_top`` and ``n_or`` is in ``[0, pi/2)``, i.e. when
-    their dot product is positive (NOTES.md row 6), else ``c2``. ``norm`` overrides
-    ``||F_top||`` (the ``sum_of_norms`` reading of row 5b passes ``||F_t|| + ||F_op||``).
+    ``dot = F_top . n_or`` and ``norm = ||F_top||`` (or, under the ``sum_of_norms`` reading of
+    NOTES.md row 5b, ``||F_t|| + ||F_op||``). ``c = c1`` when the angle between ``F_top`` and
+    ``n_or`` lies in ``[0, pi/2)``, i.e. when ``dot > 0`` (row 6), else ``c2``.
     """
-    c = jnp.where(ftop_x * nor_x + ftop_y * nor_y > 0, g.c1, g.c2)
-    if norm is None:
-        norm = safe_norm(ftop_x, ftop_y)
-    return (1.0 + c) * norm
+    return (1.0 + jnp.where(dot > 0, g.c1, g.c2)) * norm
+
+
+def rotational_force(dx: Array, dy: Array, ftop_x: Array, ftop_y: Array, c_or: Array,
+                     g: Gains) -> tuple[Array, Array]:
+    """``F_k^or = w c n_or`` of eq. (15) for one obstacle, given ``F_top`` (literal reading)."""
+    d, _, nx, ny = unit(dx, dy)
+    norx, nory = rotation_direction(nx, ny, c_or)
+    w = rotational_gain(ftop_x * norx + ftop_y * nory, safe_norm(ftop_x, ftop_y), g)
+    w = jnp.where(sensed(d, g) & (d > 0), w, 0.0)
+    return w * norx, w * nory
 
 
 # ------------------------------------------------------------------------------------------
@@ -144,15 +151,14 @@ def link_kd(g: Gains, opts: ModelOptions) -> Array:
     return -kd if opts.link_kd_sign == "potential" else kd
 
 
-def link_magnitude(d: Array, kd: Array, g: Gains) -> Array:
+def link_magnitude(d: Array, inv: Array, kd: Array, g: Gains) -> Array:
     """Signed magnitude of eq. (24) along ``n_i^j`` (positive = repulsive), without ``c_i^j``.
 
     ``(k_1j/d + k_d) k_1j/d^2 - k_2j (d - r0)``; 0 at ``d = 0`` (coincident robots have no
-    defined direction; counted as a collision by the metrics).
+    defined direction; the metrics count a collision). ``inv`` is ``1/d`` from :func:`unit`.
     """
-    ok = d > 0
-    inv = safe_inverse(d, ok)
-    return jnp.where(ok, (g.k_1j * inv + kd) * g.k_1j * inv * inv - g.k_2j * (d - g.r0), 0.0)
+    mag = (g.k_1j * inv + kd) * g.k_1j * inv * inv - g.k_2j * (d - g.r0)
+    return jnp.where(d > 0, mag, 0.0)
 
 
 def linked(d: Array, g: Gains) -> Array:
@@ -162,7 +168,6 @@ def linked(d: Array, g: Gains) -> Array:
 
 def link_force(dx: Array, dy: Array, kd: Array, g: Gains) -> tuple[Array, Array]:
     """``F_i^j`` of eq. (24) for a linked pair; ``dx, dy = p_i - p_j``. Equal and opposite."""
-    d = safe_norm(dx, dy)
-    inv = safe_inverse(d, d > 0)
-    mag = jnp.where(linked(d, g), link_magnitude(d, kd, g), 0.0)
-    return mag * dx * inv, mag * dy * inv
+    d, inv, nx, ny = unit(dx, dy)
+    mag = jnp.where(linked(d, g), link_magnitude(d, inv, kd, g), 0.0)
+    return mag * nx, mag * ny

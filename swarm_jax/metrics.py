@@ -10,9 +10,13 @@ Definitions (``docs/metrics.md`` has the long form):
   ``formed_time`` (NaN if it never formed).
 * ``shape_distortion``: RMS of ``d_ij(t) - d_ij(t_ref)`` over the pairs linked at
   ``t_ref = formed_time + settle_time``, for t after t_ref (NaN if never settled).
-* ``connectivity``: fraction of steps the link graph is connected.
-* ``min_pair_distance``; ``collisions``: contact onsets, robot-robot (``d < 2 robot_radius``)
-  plus robot-obstacle (``d < robot_radius + obstacle_radius``).
+* ``connectivity``: fraction of samples in which the link graph is connected.
+
+Distances, contacts and path are checked every step; the others are sampled every
+``metric_every`` steps (``SimOptions``), so times have that resolution.
+* ``min_pair_distance``; ``collisions``: number of contact episodes (a step with some
+  robot-robot ``d < 2 robot_radius`` or robot-obstacle ``d < robot_radius + obstacle_radius``
+  contact, after a step with none).
 * ``min_obstacle_clearance``: min of ``d - robot_radius - obstacle_radius`` (inf if no obstacle).
 * ``path_length``: mean over active robots of the distance travelled.
 * ``stalled``: the swarm's centroid moved slower than ``stall_speed`` for ``stall_time`` in a
@@ -35,24 +39,30 @@ from swarm_jax.params import Params
 
 
 class MetricState(NamedTuple):
-    """Running accumulators, each ``(*B)`` except ``ref_d`` and the contact masks."""
+    """Running accumulators, each ``(*B)`` except ``ref_d``, ``ref_link`` ``(n, n, *B)``.
 
+    The *fast* ones are updated every step (distances, contacts, path); the *slow* ones every
+    ``metric_every`` steps (reaching, formation, connectivity, stalling), which keeps the
+    per-step cost to two reductions over pairs (``docs/architecture.md``).
+    """
+
+    # fast
+    min_pair: jax.Array
+    min_clear: jax.Array
+    in_contact: jax.Array
+    collisions: jax.Array
+    path: jax.Array
+    # slow
     t_reach: jax.Array
     formed_t: jax.Array
     ref_set: jax.Array
-    ref_d: jax.Array  # (n, n, *B) pair distances at t_ref
-    ref_link: jax.Array  # (n, n, *B)
+    ref_d: jax.Array
+    ref_link: jax.Array
     fe_sum: jax.Array
     fe_cnt: jax.Array
     sd_sum: jax.Array
     sd_cnt: jax.Array
-    conn_steps: jax.Array
-    min_pair: jax.Array
-    min_clear: jax.Array
-    contact_rr: jax.Array  # (n, n, *B)
-    contact_ro: jax.Array  # (n, m, *B)
-    collisions: jax.Array
-    path: jax.Array
+    conn_samples: jax.Array
     stall_run: jax.Array
     stall_max: jax.Array
     nonfinite: jax.Array
@@ -82,91 +92,110 @@ class Metrics:
 METRIC_NAMES: tuple[str, ...] = tuple(f.name for f in fields(Metrics))
 
 
-def init(n: int, m: int, batch: tuple[int, ...], dtype) -> MetricState:
+def init(n: int, batch: tuple[int, ...], dtype) -> MetricState:
     inf = jnp.full(batch, jnp.inf, dtype)
     zero = jnp.zeros(batch, dtype)
     false = jnp.zeros(batch, bool)
     return MetricState(
+        min_pair=inf, min_clear=inf, in_contact=false,
+        collisions=jnp.zeros(batch, jnp.int32), path=zero,
         t_reach=inf, formed_t=inf, ref_set=false,
         ref_d=jnp.zeros((n, n) + batch, dtype), ref_link=jnp.zeros((n, n) + batch, bool),
-        fe_sum=zero, fe_cnt=zero, sd_sum=zero, sd_cnt=zero, conn_steps=zero,
-        min_pair=inf, min_clear=inf,
-        contact_rr=jnp.zeros((n, n) + batch, bool), contact_ro=jnp.zeros((n, m) + batch, bool),
-        collisions=jnp.zeros(batch, jnp.int32), path=zero, stall_run=zero, stall_max=zero,
-        nonfinite=false,
+        fe_sum=zero, fe_cnt=zero, sd_sum=zero, sd_cnt=zero, conn_samples=zero,
+        stall_run=zero, stall_max=zero, nonfinite=false,
     )
+
+
+def _upper(n: int, ndim: int) -> jax.Array:
+    return jnp.triu(jnp.ones((n, n), bool), 1).reshape((n, n) + (1,) * (ndim - 2))
 
 
 def _connected(link: jax.Array, rmask: jax.Array) -> jax.Array:
     """Is the graph ``link`` (n, n, *B) connected over the active robots? Boolean ``(*B)``.
 
-    Reachability by repeated squaring of ``A | I``: ``ceil(log2(n - 1))`` boolean products.
+    Reachability by repeated squaring of ``A | I``: ``ceil(log2(n - 1))`` boolean products,
+    written as broadcast-and-reduce so they stay element-wise on the minor batch axis (an einsum
+    here becomes a batched matmul with the batch major: 5x slower overall).
     """
     n = link.shape[0]
     eye = jnp.eye(n, dtype=bool).reshape((n, n) + (1,) * (link.ndim - 2))
-    reach = (link | eye).astype(link.dtype if link.dtype != bool else jnp.float32)
+    reach = link | eye
     for _ in range(max(1, math.ceil(math.log2(max(n - 1, 1))))):
-        reach = (jnp.einsum("ij...,jk...->ik...", reach, reach) > 0).astype(reach.dtype)
+        reach = jnp.any(reach[:, :, None] & reach[None, :, :], axis=1)
     pair_active = rmask[:, None] & rmask[None]
-    return jnp.all((reach > 0) | ~pair_active, axis=(0, 1))
+    return jnp.all(reach | ~pair_active, axis=(0, 1))
 
 
-def update(ms: MetricState, k: Kinematics, k_next: Kinematics, geo: Geometry, w: World,
-           t, p: Params) -> MetricState:
-    """Fold one step (state ``k`` at time ``t`` and its geometry) into the accumulators."""
-    mp, g, dt = p.metric, p.gains, p.sim.dt
-    rmask = w.rmask
-    n_active = jnp.maximum(rmask.sum(0), 1)
-    # reaching the target
-    dtx, dty = k.px - w.tx, k.py - w.ty
-    at_goal = jnp.all((dtx * dtx + dty * dty <= mp.goal_radius**2) | ~rmask, axis=0)
-    t_reach = jnp.where(at_goal & jnp.isinf(ms.t_reach), t, ms.t_reach)
-    # formation
+def update_fast(ms: MetricState, k: Kinematics, k_next: Kinematics, geo: Geometry,
+                w: World, p: Params) -> MetricState:
+    """Every step: minimum distances, contact episodes, path length (state ``k``, its
+    geometry, and the next state). NaN-tolerant (``fmin``), frozen once ``nonfinite``."""
+    mp = p.metric
     n = k.px.shape[0]
-    upper = jnp.triu(jnp.ones((n, n), bool), 1).reshape((n, n) + (1,) * (k.px.ndim - 1))
-    pair_active = rmask[:, None] & rmask[None] & upper
-    link_u = geo.link & upper
-    connected = _connected(geo.link, rmask)
-    formed_t = jnp.where(connected & jnp.isinf(ms.formed_t), t, ms.formed_t)
-    formed = t >= formed_t
-    err2 = jnp.where(link_u, (geo.pair_d - g.r0) ** 2, 0.0).sum((0, 1))
-    fe_sum = ms.fe_sum + jnp.where(formed, err2, 0.0)
-    fe_cnt = ms.fe_cnt + jnp.where(formed, link_u.sum((0, 1)), 0)
-    take_ref = ~ms.ref_set & (t >= formed_t + mp.settle_time)
-    ref_d = jnp.where(take_ref, geo.pair_d, ms.ref_d)
-    ref_link = jnp.where(take_ref, link_u, ms.ref_link)
-    ref_set = ms.ref_set | take_ref
-    sd2 = jnp.where(ref_link, (geo.pair_d - ref_d) ** 2, 0.0).sum((0, 1))
-    sd_sum = ms.sd_sum + jnp.where(ref_set, sd2, 0.0)
-    sd_cnt = ms.sd_cnt + jnp.where(ref_set, ref_link.sum((0, 1)), 0)
-    # distances and collisions
-    min_pair = jnp.minimum(ms.min_pair, jnp.where(pair_active, geo.pair_d, jnp.inf).min((0, 1)))
-    gap = geo.obs_d - mp.robot_radius - mp.obstacle_radius
-    min_clear = jnp.minimum(ms.min_clear, jnp.where(geo.obs_active, gap, jnp.inf).min((0, 1)))
-    contact_rr = pair_active & (geo.pair_d < 2 * mp.robot_radius)
-    contact_ro = geo.obs_active & (gap < 0)
-    onsets = (contact_rr & ~ms.contact_rr).sum((0, 1)) + (contact_ro & ~ms.contact_ro).sum((0, 1))
-    # travel and stalling
+    pair_active = w.rmask[:, None] & w.rmask[None] & _upper(n, geo.pair_d.ndim)
+    step_pair = jnp.where(pair_active, geo.pair_d, jnp.inf).min((0, 1))
+    gap = jnp.where(geo.obs_active, geo.obs_d, jnp.inf).min((0, 1))
+    step_clear = gap - mp.robot_radius - mp.obstacle_radius
+    contact = (step_pair < 2 * mp.robot_radius) | (step_clear < 0)
+    n_active = jnp.maximum(w.rmask.sum(0), 1)
     step = jnp.sqrt((k_next.px - k.px) ** 2 + (k_next.py - k.py) ** 2)
-    path = ms.path + jnp.where(rmask, step, 0.0).sum(0) / n_active
-    cvx = jnp.where(rmask, k.vx, 0.0).sum(0) / n_active
-    cvy = jnp.where(rmask, k.vy, 0.0).sum(0) / n_active
-    slow = (cvx * cvx + cvy * cvy < mp.stall_speed**2) & ~at_goal
-    stall_run = jnp.where(slow, ms.stall_run + dt, 0.0)
-    return MetricState(
-        t_reach=t_reach, formed_t=formed_t, ref_set=ref_set, ref_d=ref_d, ref_link=ref_link,
-        fe_sum=fe_sum, fe_cnt=fe_cnt, sd_sum=sd_sum, sd_cnt=sd_cnt,
-        conn_steps=ms.conn_steps + connected, min_pair=min_pair, min_clear=min_clear,
-        contact_rr=contact_rr, contact_ro=contact_ro,
-        collisions=ms.collisions + onsets.astype(jnp.int32), path=path,
-        stall_run=stall_run, stall_max=jnp.maximum(ms.stall_max, stall_run),
-        nonfinite=ms.nonfinite,
+    step = jnp.where(w.rmask, step, 0.0).sum(0) / n_active
+    live = ~ms.nonfinite
+    return ms._replace(
+        min_pair=jnp.where(live, jnp.fmin(ms.min_pair, step_pair), ms.min_pair),
+        min_clear=jnp.where(live, jnp.fmin(ms.min_clear, step_clear), ms.min_clear),
+        in_contact=contact,
+        collisions=ms.collisions + (live & contact & ~ms.in_contact).astype(jnp.int32),
+        path=ms.path + jnp.where(live & jnp.isfinite(step), step, 0.0),
     )
 
 
-def finalize(ms: MetricState, k: Kinematics, w: World, p: Params, n_steps: int,
+def update_slow(ms: MetricState, k: Kinematics, w: World, t, p: Params,
+                every: int) -> MetricState:
+    """Every ``every`` steps, on the state ``k`` at time ``t``: reaching, formation,
+    connectivity and stalling. Each sample stands for ``every * dt`` of simulated time."""
+    from swarm_jax import fields as F
+
+    mp, g = p.metric, p.gains
+    span = every * p.sim.dt
+    rmask = w.rmask
+    n = k.px.shape[0]
+    n_active = jnp.maximum(rmask.sum(0), 1)
+    dtx, dty = k.px - w.tx, k.py - w.ty
+    at_goal = jnp.all((dtx * dtx + dty * dty <= mp.goal_radius**2) | ~rmask, axis=0)
+    t_reach = jnp.where(at_goal & jnp.isinf(ms.t_reach), t, ms.t_reach)
+    # formation: links of eq. (22) at this sample
+    pair_d = F.safe_norm(k.px[:, None] - k.px[None], k.py[:, None] - k.py[None])
+    upper = _upper(n, pair_d.ndim)
+    link = F.linked(pair_d, g) & rmask[:, None] & rmask[None] & upper
+    connected = _connected(link | jnp.swapaxes(link, 0, 1), rmask)
+    formed_t = jnp.where(connected & jnp.isinf(ms.formed_t), t, ms.formed_t)
+    formed = t >= formed_t
+    err2 = jnp.where(link, (pair_d - g.r0) ** 2, 0.0).sum((0, 1))
+    take_ref = ~ms.ref_set & (t >= formed_t + mp.settle_time)
+    ref_d = jnp.where(take_ref, pair_d, ms.ref_d)
+    ref_link = jnp.where(take_ref, link, ms.ref_link)
+    ref_set = ms.ref_set | take_ref
+    sd2 = jnp.where(ref_link, (pair_d - ref_d) ** 2, 0.0).sum((0, 1))
+    # stalling: the centroid hardly moves, away from the target
+    cvx = jnp.where(rmask, k.vx, 0.0).sum(0) / n_active
+    cvy = jnp.where(rmask, k.vy, 0.0).sum(0) / n_active
+    slow = (cvx * cvx + cvy * cvy < mp.stall_speed**2) & ~at_goal
+    stall_run = jnp.where(slow, ms.stall_run + span, 0.0)
+    return ms._replace(
+        t_reach=t_reach, formed_t=formed_t, ref_set=ref_set, ref_d=ref_d, ref_link=ref_link,
+        fe_sum=ms.fe_sum + jnp.where(formed, err2, 0.0),
+        fe_cnt=ms.fe_cnt + jnp.where(formed, link.sum((0, 1)), 0),
+        sd_sum=ms.sd_sum + jnp.where(ref_set, sd2, 0.0),
+        sd_cnt=ms.sd_cnt + jnp.where(ref_set, ref_link.sum((0, 1)), 0),
+        conn_samples=ms.conn_samples + connected,
+        stall_run=stall_run, stall_max=jnp.maximum(ms.stall_max, stall_run),
+    )
+
+
+def finalize(ms: MetricState, k: Kinematics, w: World, p: Params, n_samples: int,
              is_trap) -> Metrics:
-    """Turn accumulators into :class:`Metrics` (``k``: final state)."""
+    """Turn accumulators into :class:`Metrics` (``k``: final state, ``w``: world at the end)."""
     reached = jnp.isfinite(ms.t_reach)
     rmask = w.rmask
     n_active = jnp.maximum(rmask.sum(0), 1)
@@ -183,7 +212,7 @@ def finalize(ms: MetricState, k: Kinematics, w: World, p: Params, n_steps: int,
         formed_time=jnp.where(jnp.isfinite(ms.formed_t), ms.formed_t, jnp.nan),
         formation_error=rms(ms.fe_sum, ms.fe_cnt),
         shape_distortion=rms(ms.sd_sum, ms.sd_cnt),
-        connectivity=ms.conn_steps / n_steps,
+        connectivity=ms.conn_samples / n_samples,
         min_pair_distance=ms.min_pair,
         collisions=ms.collisions,
         min_obstacle_clearance=ms.min_clear,

@@ -103,7 +103,7 @@ def flat_params(params: Params) -> dict[str, float]:
 
 
 def replace_flat(params: Params, **updates) -> Params:
-    """Return ``params`` with dotted-name leaves replaced: ``replace_flat(p, **{"gains.c1": x})``."""
+    """``params`` with dotted-name leaves replaced: ``replace_flat(p, **{"gains.c1": x})``."""
     groups = {g.name: getattr(params, g.name) for g in fields(params)}
     for name, value in updates.items():
         group, _, leaf = name.partition(".")
@@ -194,14 +194,23 @@ class SimOptions:
 
     n_steps: int = 8000
     integrator: Integrator = "semi_implicit_euler"
+    metric_every: int = 10  # slow metrics (formation, reaching, stalling) every k steps
     record_every: int = 0  # 0: no trajectory; k > 0: record every k-th step
 
     def __post_init__(self):
-        if not isinstance(self.n_steps, int) or self.n_steps < 1:
-            raise ValueError(f"sim.n_steps must be a positive integer, got {self.n_steps!r}")
+        for key in ("n_steps", "metric_every"):
+            v = getattr(self, key)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"sim.{key} must be a positive integer, got {v!r}")
         _check_choice("sim.integrator", self.integrator, Integrator)
+        if self.n_steps % self.metric_every:
+            raise ValueError(f"sim.n_steps ({self.n_steps}) must be a multiple of "
+                             f"sim.metric_every ({self.metric_every})")
         if not isinstance(self.record_every, int) or self.record_every < 0:
             raise ValueError(f"sim.record_every must be >= 0, got {self.record_every!r}")
+        if self.record_every % self.metric_every:
+            raise ValueError(f"sim.record_every ({self.record_every}) must be a multiple of "
+                             f"sim.metric_every ({self.metric_every})")
 
 
 # --------------------------------------------------------------------------------------------
@@ -227,7 +236,9 @@ _POSITIVE = (
     "metric.stall_speed",
     "metric.stall_time",
 )
-_NON_NEGATIVE = ("gains.k_ov", "metric.robot_radius", "metric.obstacle_radius", "metric.settle_time")
+_NON_NEGATIVE = (
+    "gains.k_ov", "metric.robot_radius", "metric.obstacle_radius", "metric.settle_time",
+)
 
 
 def validate_params(params: Params) -> None:
@@ -241,7 +252,8 @@ def validate_params(params: Params) -> None:
     flat = {k: np.asarray(v, dtype=float) for k, v in flat_params(params).items()}
     for k, v in flat.items():
         if np.isnan(v).any() or (np.isinf(v).any() and k not in ("sim.v_max", "sim.u_max")):
-            raise ValueError(f"{k} must be finite, got {v if v.ndim == 0 else v[~np.isfinite(v)][:3]}")
+            shown = v if v.ndim == 0 else v[~np.isfinite(v)][:3]
+            raise ValueError(f"{k} must be finite, got {shown}")
     for k in _POSITIVE:
         if (flat[k] <= 0).any():
             raise ValueError(f"{k} must be > 0, got {_offending(flat[k], flat[k] <= 0)}")

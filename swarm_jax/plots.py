@@ -85,7 +85,8 @@ def plot_trajectory(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: flo
         ttt = metrics.get("time_to_target")
         extra = f" at t={ttt:.0f} s" if reached == "reached" and ttt == ttt else ""
         title = (title + "\n" if title else "") + (
-            f"{reached}{extra}; formation error {metrics.get('formation_error', float('nan')):.2f}; "
+            f"{reached}{extra}; "
+            f"formation error {metrics.get('formation_error', float('nan')):.2f}; "
             f"min pair distance {metrics.get('min_pair_distance', float('nan')):.1f}; "
             f"collisions {int(metrics.get('collisions', 0))}")
     ax.set_title(title, fontsize=9)

@@ -48,16 +48,21 @@ def _minor(x: jax.Array) -> jax.Array:
     return jnp.moveaxis(x, -1, 0)
 
 
-def _world(scn: Scenario, t) -> World:
-    """The scenario in minor-batch layout, moving obstacles and target taken at time ``t``."""
+def _world0(scn: Scenario) -> World:
+    """The scenario at t = 0 in minor-batch layout (transposed once, outside the scan)."""
     return World(
-        ox=_minor(scn.obstacle_x) + _minor(scn.obstacle_vx) * t,
-        oy=_minor(scn.obstacle_y) + _minor(scn.obstacle_vy) * t,
+        ox=_minor(scn.obstacle_x), oy=_minor(scn.obstacle_y),
         ovx=_minor(scn.obstacle_vx), ovy=_minor(scn.obstacle_vy),
         omask=_minor(scn.obstacle_mask), c_or=_minor(scn.rotation_dir),
-        tx=scn.target_x + scn.target_vx * t, ty=scn.target_y + scn.target_vy * t,
-        tvx=scn.target_vx, tvy=scn.target_vy, rmask=_minor(scn.robot_mask),
+        tx=scn.target_x, ty=scn.target_y, tvx=scn.target_vx, tvy=scn.target_vy,
+        rmask=_minor(scn.robot_mask),
     )
+
+
+def _at(w0: World, t) -> World:
+    """Moving obstacles and target (eqs. 9, 11: ``v_o``, ``v_t``) advanced to time ``t``."""
+    return w0._replace(ox=w0.ox + w0.ovx * t, oy=w0.oy + w0.ovy * t,
+                       tx=w0.tx + w0.tvx * t, ty=w0.ty + w0.tvy * t)
 
 
 def make_rollout(model: ModelOptions, sim: SimOptions,
@@ -65,51 +70,52 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
     """Factory of the pure rollout function for the given static options."""
     integrate = INTEGRATORS[sim.integrator]
 
+    every = sim.metric_every
+
     def rollout(params: Params, scn: Scenario):
         batch = scn.robot_x.shape[:-1]
         dtype = scn.robot_x.dtype
         p = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x, dtype), batch),
                                    params)
-        n, m = scn.n_robots, scn.n_obstacles
+        n = scn.n_robots
         k0 = Kinematics(_minor(scn.robot_x), _minor(scn.robot_y),
                         jnp.zeros((n,) + batch, dtype), jnp.zeros((n,) + batch, dtype))
-        ms0 = M.init(n, m, batch, dtype)
-        rmask = _minor(scn.robot_mask)
+        w0 = _world0(scn)
 
         def accel(k, t):
-            return control_input(k, _world(scn, t), p.gains, model)
+            return control_input(k, _at(w0, t), p.gains, model)
 
         def step(carry, i):
             k, ms = carry
             t = i.astype(dtype) * p.sim.dt
             k_new, geo = integrate(accel, k, t, p.sim)
-            ok = jnp.all(jnp.stack([jnp.isfinite(a) | ~rmask for a in k_new]), axis=(0, 1))
-            k_new = Kinematics(*(jnp.where(ok, a, b) for a, b in zip(k_new, k, strict=True)))
-            ms = M.update(ms, k, k_new, geo, _world(scn, t), t, p)._replace(
-                nonfinite=ms.nonfinite | ~ok)
-            return (k_new, ms), None
+            return (k_new, M.update_fast(ms, k, k_new, geo, _at(w0, t), p)), None
 
-        def record(carry, chunk):
-            carry, _ = lax.scan(step, carry, chunk)
-            return carry, carry[0]
+        def block(carry, idx):
+            """``every`` steps, then the finiteness check and the slow metrics."""
+            k_start, ms = carry
+            (k, ms), _ = lax.scan(step, (k_start, ms), idx)
+            ok = jnp.all(jnp.stack([jnp.isfinite(a) | ~w0.rmask for a in k]), axis=(0, 1))
+            # a diverged variant is frozen at its last finite state and flagged; its batch
+            # neighbours are untouched (everything is element-wise in the batch)
+            k = Kinematics(*(jnp.where(ok, a, b) for a, b in zip(k, k_start, strict=True)))
+            ms = ms._replace(nonfinite=ms.nonfinite | ~ok)
+            t = (idx[-1] + 1).astype(dtype) * p.sim.dt
+            ms = M.update_slow(ms, k, _at(w0, t), t, p, every)
+            return (k, ms), (k if sim.record_every else None)
 
-        steps = jnp.arange(sim.n_steps)
-        carry = (k0, ms0)
+        blocks = jnp.arange(sim.n_steps).reshape(sim.n_steps // every, every)
+        (k_end, ms), rec = lax.scan(block, (k0, M.init(n, batch, dtype)), blocks)
+        t_end = jnp.asarray(sim.n_steps, dtype) * p.sim.dt
+        metrics = M.finalize(ms, k_end, _at(w0, t_end), p, sim.n_steps // every, scn.is_trap)
         traj = None
         if sim.record_every:
-            n_rec = sim.n_steps // sim.record_every
-            head = steps[: n_rec * sim.record_every].reshape(n_rec, sim.record_every)
-            carry, rec = lax.scan(record, carry, head)
-            carry, _ = lax.scan(step, carry, steps[n_rec * sim.record_every:])
-            t_rec = (jnp.arange(1, n_rec + 1) * sim.record_every).astype(dtype)
-            back = lambda a: jnp.moveaxis(a, (0, 1), (-2, -1))  # (T, n, *B) -> (*B, T, n)  # noqa: E731
-            traj = Trajectory(t=p.sim.dt[..., None] * t_rec,
-                              px=back(rec.px), py=back(rec.py), vx=back(rec.vx), vy=back(rec.vy))
-        else:
-            carry, _ = lax.scan(step, carry, steps)
-        k_end, ms = carry
-        t_end = jnp.asarray(sim.n_steps, dtype) * p.sim.dt
-        metrics = M.finalize(ms, k_end, _world(scn, t_end), p, sim.n_steps, scn.is_trap)
+            q = sim.record_every // every
+            rec = jax.tree_util.tree_map(lambda a: a[q - 1::q], rec)  # (T, n, *B)
+            t_rec = jnp.arange(1, rec.px.shape[0] + 1).astype(dtype) * sim.record_every
+            back = lambda a: jnp.moveaxis(a, (0, 1), (-2, -1))  # -> (*B, T, n)  # noqa: E731
+            traj = Trajectory(t=p.sim.dt[..., None] * t_rec, px=back(rec.px), py=back(rec.py),
+                              vx=back(rec.vx), vy=back(rec.vy))
         return metrics, traj
 
     if batching == "vmap":
@@ -130,8 +136,8 @@ def _simulate(params, scn, model, sim, batching):
     return make_rollout(model, sim, batching)(params, scn)
 
 
-def simulate(params: Params, scn: Scenario, model: ModelOptions = ModelOptions(),
-             sim: SimOptions = SimOptions(), batching: str = "minor_axis"):
+def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
+             sim: SimOptions | None = None, batching: str = "minor_axis"):
     """Jitted rollout of one scenario or a batch: ``(Metrics, Trajectory | None)``.
 
     Parameters are validated first (:func:`swarm_jax.params.validate_params`).
@@ -139,4 +145,6 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions = ModelOptions()
     from swarm_jax.params import validate_params
 
     validate_params(params)
+    model = ModelOptions() if model is None else model
+    sim = SimOptions() if sim is None else sim
     return _simulate(as_arrays(params, scn.robot_x.dtype), scn, model, sim, batching)

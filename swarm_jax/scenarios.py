@@ -174,7 +174,8 @@ class ScenarioSpec:
 
     def __post_init__(self):
         if self.family not in FAMILIES:
-            raise ValueError(f"scenario.family must be one of {list(FAMILIES)}, got {self.family!r}")
+            raise ValueError(
+                f"scenario.family must be one of {list(FAMILIES)}, got {self.family!r}")
         if self.rotation not in Rotation.__args__:
             raise ValueError(f"scenario.rotation must be cw, ccw or random, got {self.rotation!r}")
         if self.n_robots < 2:
@@ -186,7 +187,8 @@ class ScenarioSpec:
             if isinstance(v, tuple) and f.name != "center":
                 lo, hi = v
                 if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
-                    raise ValueError(f"scenario.{f.name} must be a finite range low <= high, got {v}")
+                    raise ValueError(
+                        f"scenario.{f.name} must be a finite range low <= high, got {v}")
                 if f.name in ("mouth_width", "depth", "spacing", "start_distance") and lo <= 0:
                     raise ValueError(f"scenario.{f.name} must be > 0, got {v}")
 
@@ -289,7 +291,8 @@ def pad(scn: Scenario, n_robots: int, n_obstacles: int) -> Scenario:
     """
     n, m = scn.n_robots, scn.n_obstacles
     if n_robots < n or n_obstacles < m:
-        raise ValueError(f"cannot pad ({n} robots, {m} obstacles) down to ({n_robots}, {n_obstacles})")
+        raise ValueError(
+            f"cannot pad ({n} robots, {m} obstacles) down to ({n_robots}, {n_obstacles})")
 
     def grow(x, k, fill):
         widths = [(0, 0)] * (x.ndim - 1) + [(0, k)]

@@ -138,10 +138,13 @@ def save_gif(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: float, pat
     ax.set_aspect("equal")
     ax.set_xlabel("x (length unit)")
     ax.set_ylabel("y (length unit)")
-    obs = ax.scatter([], [], s=50, c="k", marker="s")
-    tgt = ax.scatter([], [], marker="*", s=200, c="tab:red")
-    bots = ax.scatter([], [], s=30, c=[ROBOT_COLOURS[i % 10] for i in range(px.shape[1])],
+    ox0, oy0, _ = _obstacles(scn)
+    obs = ax.scatter(ox0, oy0, s=50, c="k", marker="s", label="obstacle")
+    tgt = ax.scatter([float(scn.target_x)], [float(scn.target_y)], marker="*", s=200,
+                     c="tab:red", label="target")
+    bots = ax.scatter(px[0], py[0], s=30, c=[ROBOT_COLOURS[i % 10] for i in range(px.shape[1])],
                       edgecolors="k", zorder=5)
+    ax.legend(fontsize=7, loc="upper left")
     links = LineCollection([], colors="0.2", lw=1.0)
     ax.add_collection(links)
     label = ax.set_title("")

@@ -1,0 +1,9 @@
+# Random clutter: obstacles uniform in a square between start and target.
+# Scenario i of the family is a pure function of fold_in(PRNGKey(seed), i).
+name: clutter
+family: clutter
+count: 1
+seed: 0
+rotation: random      # cw | ccw | random (per scenario)
+n_robots: 4
+n_obstacles: 16       # padded maximum

@@ -1,0 +1,27 @@
+# swarm-sim: one scenario, its metrics and figures.
+#   swarm-sim scenario=paper_u_trap gains.c1=0.5 model=paper_literal
+defaults:
+  - sim_schema
+  - model: default
+  - gains: paper
+  - scenario: paper_u_trap
+  - _self_
+
+sim:
+  dt: 0.05            # s; Table I gives none (NOTES.md row 9)
+  n_steps: 8000       # 400 s of simulated time
+  integrator: semi_implicit_euler   # or rk4
+  metric_every: 10    # formation / reaching metrics sampled every 10 steps (0.5 s)
+  record_every: 20    # trajectory sample every 20 steps (1 s) for the figures
+  v_max: .inf         # the paper's "limited velocity": no value given, off by default
+  u_max: .inf
+  dtype: float32
+
+animate: false        # true: also write animation.gif
+snapshots: 5          # formation snapshots drawn on the trajectory figure
+
+hydra:
+  run:
+    dir: outputs/sim/${scenario.name}/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false

@@ -1,0 +1,95 @@
+"""``swarm-sim``: run one scenario, print its metrics, write ``metrics.json`` and the figures.
+
+    swarm-sim scenario=paper_u_trap gains.c1=0.5 model=paper_literal hydra.run.dir=out/run1
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import hydra
+import jax
+import numpy as np
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from swarm_jax import config as C
+from swarm_jax.cli import log, refuse_bad_config
+from swarm_jax.params import flat_params
+from swarm_jax.rollout import simulate
+from swarm_jax.scenarios import batch_size, take
+
+C.register_configs()
+
+
+def _json_value(v):
+    v = np.asarray(v).item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    return v
+
+
+def run(cfg: DictConfig, out_dir: Path) -> dict:
+    """Simulate the configured scenario and write the outputs into ``out_dir``."""
+    from swarm_jax import plots
+
+    built = C.build(cfg)
+    n = batch_size(built.scenarios)
+    idx = cfg.scenario.index
+    if not 0 <= idx < n:
+        raise C.ConfigError(f"scenario.index must be in [0, {n}), got {idx}")
+    scn = take(built.scenarios, idx)
+    t0 = time.perf_counter()
+    metrics, traj = simulate(built.params, scn, built.model, built.sim)
+    jax.block_until_ready(metrics)
+    wall = time.perf_counter() - t0
+    m = {k: _json_value(v) for k, v in vars(metrics).items()}
+    record = {
+        "scenario": {"name": cfg.scenario.name, "family": cfg.scenario.family,
+                     "seed": cfg.scenario.seed, "index": idx},
+        "model": OmegaConf.to_container(cfg.model),
+        "reading": built.model.describe(),
+        "params": {k: _json_value(v) for k, v in flat_params(built.params).items()},
+        "sim": {"n_steps": built.sim.n_steps, "integrator": built.sim.integrator,
+                "metric_every": built.sim.metric_every, "dtype": str(built.dtype)},
+        "metrics": m,
+        "wall_seconds": wall,
+        "jax_version": jax.__version__,
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "metrics.json").write_text(json.dumps(record, indent=2) + "\n")
+    g = built.params.gains
+    title = f"{cfg.scenario.name}, model={cfg.model.name}, c1={g.c1:g}, c2={g.c2:g}"
+    if traj is not None:
+        mfloat = {k: float(np.asarray(v)) for k, v in vars(metrics).items()}
+        fig = plots.plot_trajectory(scn, traj, g.r_beta, g.r_alpha, title=title,
+                                    n_snapshots=cfg.snapshots, metrics=mfloat)
+        fig.savefig(out_dir / "trajectory.png", bbox_inches="tight")
+        fig = plots.plot_distances(scn, traj, g.r0, g.r_alpha,
+                                   title=f"Distances between robots: {title}")
+        fig.savefig(out_dir / "distances.png", bbox_inches="tight")
+        if cfg.animate:
+            plots.save_gif(scn, traj, g.r_beta, g.r_alpha, out_dir / "animation.gif")
+    return record
+
+
+@hydra.main(config_path=str(C.CONFIG_DIR), config_name="sim", version_base="1.3")
+@refuse_bad_config
+def main(cfg: DictConfig) -> float:
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    record = run(cfg, out_dir)
+    m = record["metrics"]
+    width = max(map(len, m))
+    print(f"{cfg.scenario.name} | {record['reading']}")
+    for k, v in m.items():
+        print(f"  {k:<{width}}  {v}")
+    print(f"outputs in {out_dir}")
+    log.info("metrics written to %s", out_dir / "metrics.json")
+    return float(m["final_distance"])
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,268 @@
+"""Typed Hydra configs (structured schemas) and their conversion to the simulator's inputs.
+
+The YAML groups in ``configs/`` (``model/``, ``gains/``, ``scenario/``, ``sim/``) are merged
+onto these dataclasses, so a wrong type or an unknown key fails at composition, naming the key.
+Value rules (``c1 < c2``, positive radii, ...) are checked by :func:`build`, before anything
+compiles, and raise :class:`ConfigError` naming the key and the rule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from swarm_jax import scenarios as S
+from swarm_jax.params import (
+    Gains,
+    MetricParams,
+    ModelOptions,
+    Params,
+    SimOptions,
+    SimParams,
+    validate_params,
+)
+
+#: Repository ``configs/`` directory (the package is installed editable, see README).
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+
+
+class ConfigError(ValueError):
+    """An invalid configuration value; the message names the key and the rule."""
+
+
+@dataclass
+class ModelConfig:
+    """The readings of NOTES.md (see :class:`swarm_jax.params.ModelOptions`)."""
+
+    name: str = "default"
+    obstacle_sum: str = "sum"
+    obstacle_damping_sign: int = 1
+    rotation: bool = True
+    rotation_gain_force: str = "per_obstacle"
+    rotation_gain_norm: str = "sum_of_norms"
+    link_kd: str = "zero_at_r0"
+    link_kd_sign: str = "force"
+
+
+def _dc_schema(cls, name: str):
+    """A config dataclass with the float fields of a params dataclass and its defaults."""
+    fs = [(f.name, float, field(default=f.default)) for f in dataclasses.fields(cls)]
+    fs.append(("name", str, field(default="paper")))
+    return dataclasses.make_dataclass(name, fs)
+
+
+GainsConfig = _dc_schema(Gains, "GainsConfig")
+MetricConfig = _dc_schema(MetricParams, "MetricConfig")
+
+
+@dataclass
+class SimConfig:
+    """Integration: ``dt`` and the limits are parameters (sweepable); the rest is static."""
+
+    dt: float = 0.05
+    v_max: float = float("inf")
+    u_max: float = float("inf")
+    n_steps: int = 8000
+    integrator: str = "semi_implicit_euler"
+    metric_every: int = 10
+    record_every: int = 0
+    dtype: str = "float32"
+
+
+@dataclass
+class ScenarioConfig:
+    """A scenario family. ``family`` is a paper case (``paper_u_trap``, ``paper_u_trap_printed``,
+    ``paper_wall``), a procedural family (``u_trap``, ``wall``, ``l_shape``, ``clutter``,
+    ``open``) or ``custom`` (explicit ``robots``, ``obstacles``, ``target``)."""
+
+    name: str = MISSING
+    family: str = MISSING
+    count: int = 1  # procedural: number of scenarios drawn
+    seed: int = 0  # procedural: scenario i uses fold_in(PRNGKey(seed), i)
+    index: int = 0  # swarm-sim: which of the drawn scenarios to run
+    rotation: str | None = None  # cw | ccw | random; None keeps the family's own
+    n_robots: int = 4
+    n_obstacles: int = 16
+    center: list[float] = field(default_factory=lambda: [200.0, 200.0])
+    position_jitter: float = 20.0
+    mouth_width: list[float] = field(default_factory=lambda: [90.0, 140.0])
+    depth: list[float] = field(default_factory=lambda: [40.0, 80.0])
+    orientation_deg: list[float] = field(default_factory=lambda: [-30.0, 30.0])
+    spacing: list[float] = field(default_factory=lambda: [18.0, 26.0])
+    start_distance: list[float] = field(default_factory=lambda: [120.0, 160.0])
+    target_distance: list[float] = field(default_factory=lambda: [60.0, 100.0])
+    cluster_size: float = 50.0
+    clutter_box: float = 140.0
+    # custom family: [[x, y], ...] lists (untyped here: OmegaConf cannot type nested lists)
+    robots: Any = None
+    obstacles: Any = None
+    target: Any = None
+    target_velocity: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    obstacle_velocity: list[float] = field(default_factory=lambda: [0.0, 0.0])
+
+
+@dataclass
+class SimAppConfig:
+    """``swarm-sim``: one scenario, metrics, figures."""
+
+    model: ModelConfig = field(default_factory=ModelConfig)
+    gains: GainsConfig = field(default_factory=GainsConfig)  # type: ignore[valid-type]
+    metric: MetricConfig = field(default_factory=MetricConfig)  # type: ignore[valid-type]
+    sim: SimConfig = field(default_factory=lambda: SimConfig(record_every=20))
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    animate: bool = False
+    snapshots: int = 5
+
+
+def register_configs() -> None:
+    """Store the schemas so the YAML files can name them in their defaults lists."""
+    cs = ConfigStore.instance()
+    cs.store(name="sim_schema", node=SimAppConfig)
+    cs.store(group="model", name="schema", node=ModelConfig)
+    cs.store(group="gains", name="schema", node=GainsConfig)
+    cs.store(group="scenario", name="schema", node=ScenarioConfig)
+
+
+# ------------------------------------------------------------------------------------------
+# Conversion
+
+
+def _plain(cfg) -> dict:
+    return OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+
+
+def model_options(cfg) -> ModelOptions:
+    d = _plain(cfg)
+    d.pop("name", None)
+    try:
+        return ModelOptions(**d)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(str(e)) from None
+
+
+def sim_options(cfg) -> SimOptions:
+    d = _plain(cfg)
+    try:
+        return SimOptions(n_steps=d["n_steps"], integrator=d["integrator"],
+                          metric_every=d["metric_every"], record_every=d["record_every"])
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+
+
+def dtype_of(cfg) -> Any:
+    name = _plain(cfg).get("dtype", "float32")
+    if name not in ("float32", "float64"):
+        raise ConfigError(f"sim.dtype must be float32 or float64, got {name!r}")
+    if name == "float64" and not jax.config.jax_enable_x64:
+        jax.config.update("jax_enable_x64", True)
+    return jnp.dtype(name)
+
+
+def params(gains_cfg, sim_cfg, metric_cfg) -> Params:
+    g, s, m = _plain(gains_cfg), _plain(sim_cfg), _plain(metric_cfg)
+    g.pop("name", None)
+    m.pop("name", None)
+    p = Params(
+        gains=Gains(**{k: float(v) for k, v in g.items()}),
+        sim=SimParams(dt=float(s["dt"]), v_max=float(s["v_max"]), u_max=float(s["u_max"])),
+        metric=MetricParams(**{k: float(v) for k, v in m.items()}),
+    )
+    try:
+        validate_params(p)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    return p
+
+
+_ROTATION = {"cw": 1.0, "ccw": -1.0}
+
+
+def scenario_spec(cfg) -> S.ScenarioSpec:
+    """The static spec of a procedural family."""
+    d = _plain(cfg)
+    fields_ = {f.name for f in dataclasses.fields(S.ScenarioSpec)}
+    kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items() if k in fields_}
+    if kw.get("rotation") is None:
+        kw.pop("rotation", None)
+    for k, v in kw.items():
+        if isinstance(v, tuple) and len(v) != 2:
+            raise ConfigError(f"scenario.{k} must be [x, y] or [low, high], got {list(v)}")
+    try:
+        return S.ScenarioSpec(**kw)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+
+
+def scenarios(cfg, dtype=None) -> S.Scenario:
+    """The scenario batch a scenario config describes: leaves ``(count, ...)``."""
+    d = _plain(cfg)
+    family = d["family"]
+    if d["count"] < 1:
+        raise ConfigError(f"scenario.count must be >= 1, got {d['count']}")
+    rot = d.get("rotation")
+    if rot is not None and rot not in ("cw", "ccw", "random"):
+        raise ConfigError(f"scenario.rotation must be cw, ccw or random, got {rot!r}")
+    if family in S.PAPER_CASES or family == "custom":
+        try:
+            if family == "custom":
+                if d["robots"] is None or d["obstacles"] is None or d["target"] is None:
+                    raise ValueError("scenario family 'custom' needs scenario.robots, "
+                                     "scenario.obstacles and scenario.target")
+                scn = S.from_points(d["robots"], d["obstacles"], d["target"],
+                                    rotation=_ROTATION.get(rot or "cw", 1.0),
+                                    target_velocity=d["target_velocity"],
+                                    obstacle_velocity=d["obstacle_velocity"],
+                                    is_trap=True)
+            else:
+                scn = S.PAPER_CASES[family]()
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        if rot in _ROTATION:
+            scn = dataclasses.replace(scn, rotation_dir=jnp.full_like(scn.rotation_dir,
+                                                                     _ROTATION[rot]))
+        elif rot == "random":
+            raise ConfigError(f"scenario.rotation=random applies to procedural families, "
+                              f"not {family!r}")
+        if d["target_velocity"] != [0.0, 0.0] and family != "custom":
+            v = jnp.asarray(d["target_velocity"], scn.target_x.dtype)
+            scn = dataclasses.replace(scn, target_vx=v[0], target_vy=v[1])
+        batch = jax.tree_util.tree_map(lambda x: jnp.repeat(x[None], d["count"], 0), scn)
+    elif family in S.FAMILIES:
+        batch = S.make_batch(scenario_spec(cfg), d["seed"], d["count"])
+    else:
+        raise ConfigError(
+            f"scenario.family must be one of {list(S.PAPER_CASES) + list(S.FAMILIES) + ['custom']}"
+            f", got {family!r}")
+    if dtype is not None:
+        batch = jax.tree_util.tree_map(
+            lambda x: x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, batch)
+    return batch
+
+
+@dataclass(frozen=True)
+class Built:
+    """Everything a run needs, validated."""
+
+    params: Params
+    model: ModelOptions
+    sim: SimOptions
+    scenarios: S.Scenario
+    dtype: Any
+
+
+def build(cfg) -> Built:
+    """Validate and convert a composed app config (``model``, ``gains``, ``sim``, ``metric``,
+    ``scenario``). Raises :class:`ConfigError` before anything is compiled."""
+    dtype = dtype_of(cfg.sim)
+    model = model_options(cfg.model)
+    sim = sim_options(cfg.sim)
+    p = params(cfg.gains, cfg.sim, cfg.metric)
+    scn = scenarios(cfg.scenario, dtype)
+    return Built(p, model, sim, scn, dtype)

@@ -1,0 +1,82 @@
+"""Configs compose, presets exist, and bad values are refused naming the key and the rule."""
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from swarm_jax import config as C
+from swarm_jax.params import DEFAULT_MODEL, PAPER_LITERAL
+
+C.register_configs()
+
+
+def _compose(*overrides):
+    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
+        return compose(config_name="sim", overrides=list(overrides))
+
+
+def test_presets_match_python_constants():
+    assert C.model_options(_compose().model) == DEFAULT_MODEL
+    assert C.model_options(_compose("model=paper_literal").model) == PAPER_LITERAL
+    assert C.model_options(_compose("model.rotation=false").model).rotation is False
+
+
+@pytest.mark.parametrize("scenario", ["paper_u_trap", "paper_u_trap_printed", "paper_wall",
+                                      "u_trap", "wall", "l_shape", "clutter", "open"])
+def test_every_scenario_builds(scenario):
+    built = C.build(_compose(f"scenario={scenario}", "scenario.count=2"))
+    assert built.scenarios.robot_x.shape[0] == 2
+
+
+def test_printed_layout_differs_from_corrected():
+    a = C.build(_compose("scenario=paper_u_trap")).scenarios
+    b = C.build(_compose("scenario=paper_u_trap_printed")).scenarios
+    assert float(a.obstacle_y[0, 3]) == 240.0 and float(b.obstacle_y[0, 3]) == 400.0
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("gains.c1=-1.0", "gains.c1 must be > -1"),
+        ("gains.c2=0.0", "gains.c2 must be > 0"),
+        ("gains.c1=2.0", "gains.c1 must be < gains.c2"),
+        ("gains.k_tp=0", "gains.k_tp must be > 0"),
+        ("gains.r_beta=-3", "gains.r_beta must be > 0"),
+        ("gains.r_alpha=0", "gains.r_alpha must be > 0"),
+        ("sim.dt=0", "sim.dt must be > 0"),
+        ("sim.n_steps=0", "sim.n_steps must be a positive integer"),
+        ("sim.n_steps=1005", "must be a multiple of sim.metric_every"),
+        ("sim.integrator=leapfrog", "sim.integrator must be one of"),
+        ("model.link_kd=guess", "model.link_kd must be one of"),
+        ("model.obstacle_sum=max", "model.obstacle_sum must be one of"),
+        ("scenario=u_trap scenario.n_robots=1", "scenario.n_robots must be >= 2"),
+        ("scenario=u_trap scenario.mouth_width=[50,10]", "scenario.mouth_width must be a finite"),
+        ("scenario.family=maze", "scenario.family must be one of"),
+        ("gains.k_1j=nan", "gains.k_1j must be finite"),
+    ],
+)
+def test_bad_values_are_refused_with_the_key(override, message):
+    with pytest.raises(C.ConfigError, match=message.replace("[", r"\[")):
+        C.build(_compose(*override.split()))
+
+
+def test_custom_scenario_rules():
+    base = ("scenario.family=custom", "scenario.name=mine", "scenario.target=[100,100]",
+            "scenario.obstacles=[[50,50]]")
+    with pytest.raises(C.ConfigError, match="at least two robots"):
+        C.build(_compose(*base, "scenario.robots=[[0,0]]"))
+    with pytest.raises(C.ConfigError, match="non-finite"):
+        C.build(_compose(*base, "scenario.robots=[[0,0],[inf,1]]"))
+    ok = C.build(_compose(*base, "scenario.robots=[[0,0],[10,0]]"))
+    assert ok.scenarios.robot_x.shape == (1, 2)
+
+
+def test_unknown_preset_and_wrong_type_fail_at_composition():
+    from hydra.errors import ConfigCompositionException
+    from omegaconf.errors import ValidationError
+
+    with pytest.raises(ConfigCompositionException, match="model"):
+        _compose("model=not_a_preset")
+    with pytest.raises((ValidationError, ConfigCompositionException)):
+        _compose("gains.c1=abc")
+    with pytest.raises(ConfigCompositionException):
+        _compose("gains.not_a_gain=1.0")

@@ -1,0 +1,139 @@
+"""The batched rollout: transformations agree, padding is invisible, divergence is contained."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import swarm_jax as sj
+from swarm_jax import scenarios as S
+from swarm_jax.params import DEFAULT_MODEL, Params, SimOptions, as_arrays, replace_flat
+from swarm_jax.rollout import make_rollout, simulate
+
+SHORT = SimOptions(n_steps=600, metric_every=10)
+
+
+def _metrics_np(m):
+    return {k: np.asarray(v) for k, v in vars(m).items()}
+
+
+def _assert_metrics_equal(a, b, rtol=1e-5, atol=1e-5):
+    a, b = _metrics_np(a), _metrics_np(b)
+    for k in a:
+        np.testing.assert_allclose(a[k].astype(float), b[k].astype(float), rtol=rtol, atol=atol,
+                                   err_msg=k, equal_nan=True)
+
+
+@pytest.fixture(scope="module")
+def batch():
+    spec = S.ScenarioSpec(family="u_trap", n_robots=4, n_obstacles=12)
+    return S.make_batch(spec, seed=3, count=6)
+
+
+def test_batched_equals_loop_and_vmap(batch):
+    params = as_arrays(Params())
+    c1 = jnp.linspace(-0.5, 1.5, 6)
+    p = replace_flat(params, **{"gains.c1": c1, "gains.c2": c1 + 1.0})
+    batched, _ = simulate(p, batch, DEFAULT_MODEL, SHORT)
+    vmapped, _ = simulate(p, batch, DEFAULT_MODEL, SHORT, batching="vmap")
+    _assert_metrics_equal(batched, vmapped)
+    for i in range(6):
+        pi = replace_flat(params, **{"gains.c1": c1[i], "gains.c2": c1[i] + 1.0})
+        single, _ = simulate(pi, S.take(batch, i), DEFAULT_MODEL, SHORT)
+        _assert_metrics_equal(single, jax.tree_util.tree_map(lambda x, i=i: x[i], batched))
+
+
+def test_jit_equals_eager(batch):
+    rollout = make_rollout(DEFAULT_MODEL, SimOptions(n_steps=40, metric_every=10))
+    p = as_arrays(Params())
+    scn = S.take(batch, 0)
+    jitted, _ = jax.jit(rollout)(p, scn)
+    with jax.disable_jit():
+        eager, _ = rollout(p, scn)
+    _assert_metrics_equal(jitted, eager)
+
+
+def test_same_seed_same_numbers_different_seed_different_layout():
+    spec = S.ScenarioSpec(family="clutter", n_obstacles=8)
+    a, b, c = S.make_batch(spec, 7, 4), S.make_batch(spec, 7, 4), S.make_batch(spec, 8, 4)
+    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert not np.allclose(np.asarray(a.obstacle_x), np.asarray(c.obstacle_x))
+    ma, _ = simulate(Params(), a, DEFAULT_MODEL, SHORT)
+    mb, _ = simulate(Params(), b, DEFAULT_MODEL, SHORT)
+    _assert_metrics_equal(ma, mb, rtol=0, atol=0)
+
+
+def test_padding_4_to_8_robots_gives_same_metrics():
+    scn = sj.paper_u_trap()
+    padded = S.pad(scn, n_robots=8, n_obstacles=14)
+    sim = SimOptions(n_steps=2000)
+    m4, t4 = simulate(Params(), scn, DEFAULT_MODEL, dataclasses.replace(sim, record_every=100))
+    m8, t8 = simulate(Params(), padded, DEFAULT_MODEL, dataclasses.replace(sim, record_every=100))
+    _assert_metrics_equal(m4, m8, rtol=1e-4, atol=1e-3)
+    np.testing.assert_allclose(np.asarray(t4.px), np.asarray(t8.px)[:, :4], rtol=1e-4, atol=1e-3)
+
+
+def test_stack_mixes_sizes_in_one_batch():
+    mixed = S.stack([sj.paper_u_trap(), S.make_batch(S.ScenarioSpec(n_obstacles=20), 0, 2)])
+    assert S.batch_size(mixed) == 3 and mixed.n_obstacles == 20
+    m, _ = simulate(Params(), mixed, DEFAULT_MODEL, SHORT)
+    alone, _ = simulate(Params(), sj.paper_u_trap(), DEFAULT_MODEL, SHORT)
+    _assert_metrics_equal(jax.tree_util.tree_map(lambda x: x[0], m), alone, rtol=1e-4, atol=1e-4)
+
+
+def test_singularities_stay_finite_and_are_counted():
+    # robot 1 starts exactly on obstacle 1, robots 2 and 3 coincide
+    scn = S.from_points([(100, 100), (50, 50), (50, 50), (60, 40)], [(100, 100), (120, 100)],
+                        (300, 300))
+    m, traj = simulate(Params(), scn, DEFAULT_MODEL, SimOptions(n_steps=200, record_every=10))
+    assert not bool(m.nonfinite)
+    assert all(np.isfinite(np.asarray(x)).all() for x in (traj.px, traj.py, traj.vx, traj.vy))
+    assert float(m.min_pair_distance) == 0.0
+    assert int(m.collisions) >= 1
+    assert float(m.min_obstacle_clearance) < 0
+
+
+def test_diverging_variant_is_flagged_and_neighbours_untouched():
+    scn = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), sj.paper_u_trap())
+    dt = jnp.array([0.05, 40.0])  # the second variant explodes
+    p = replace_flat(as_arrays(Params()), **{"sim.dt": dt})
+    m, _ = simulate(p, scn, DEFAULT_MODEL, SHORT)
+    assert [bool(x) for x in m.nonfinite] == [False, True]
+    alone, _ = simulate(Params(), sj.paper_u_trap(), DEFAULT_MODEL, SHORT)
+    _assert_metrics_equal(jax.tree_util.tree_map(lambda x: x[0], m), alone, rtol=0, atol=0)
+    assert np.isfinite(float(m.min_pair_distance[1]))
+
+
+def test_rk4_and_euler_agree_for_small_steps():
+    scn = sj.paper_wall()
+    sim = SimOptions(n_steps=1000, record_every=1000)
+    _, te = simulate(Params(), scn, DEFAULT_MODEL, sim)
+    _, tr = simulate(Params(), scn, DEFAULT_MODEL, dataclasses.replace(sim, integrator="rk4"))
+    np.testing.assert_allclose(np.asarray(te.px), np.asarray(tr.px), atol=0.5)
+
+
+def test_velocity_limit_holds():
+    p = replace_flat(Params(), **{"sim.v_max": 1.0})
+    _, tr = simulate(p, sj.paper_wall(), DEFAULT_MODEL, SimOptions(n_steps=400, record_every=10))
+    assert float(jnp.max(jnp.hypot(tr.vx, tr.vy))) <= 1.0 + 1e-5
+
+
+def test_moving_target_is_followed():
+    scn = dataclasses.replace(S.from_points([(0, 0), (10, 0), (0, 10), (10, 10)], [(500, 500)],
+                                            (100, 0)), target_vx=jnp.float32(0.5))
+    m, _ = simulate(Params(), scn, DEFAULT_MODEL, SimOptions(n_steps=8000))
+    assert float(m.final_distance) < 10.0
+
+
+def test_rotation_off_stalls_in_the_u_trap_and_on_escapes():
+    """The paper's premise: plain potential fields stall in the U; the rotational field frees
+    the swarm (default reading, full 400 s)."""
+    sim = SimOptions(n_steps=8000)
+    off, _ = simulate(Params(), sj.paper_u_trap(),
+                      dataclasses.replace(DEFAULT_MODEL, rotation=False), sim)
+    on, _ = simulate(Params(), sj.paper_u_trap(), DEFAULT_MODEL, sim)
+    assert bool(off.stalled) and not bool(off.reached)
+    assert bool(on.reached) and not bool(on.stalled) and int(on.collisions) == 0

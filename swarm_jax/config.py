@@ -19,6 +19,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from swarm_jax import scenarios as S
+from swarm_jax.errors import SwarmJaxError
 from swarm_jax.params import (
     Gains,
     MetricParams,
@@ -33,7 +34,7 @@ from swarm_jax.params import (
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 
 
-class ConfigError(ValueError):
+class ConfigError(SwarmJaxError):
     """An invalid configuration value; the message names the key and the rule."""
 
 
@@ -266,3 +267,125 @@ def build(cfg) -> Built:
     p = params(cfg.gains, cfg.sim, cfg.metric)
     scn = scenarios(cfg.scenario, dtype)
     return Built(p, model, sim, scn, dtype)
+
+
+# ------------------------------------------------------------------------------------------
+# Sweeps (swarm-sweep)
+
+
+@dataclass
+class AxisConfig:
+    name: str = MISSING  # dotted parameter name, e.g. gains.c1
+    low: float | None = None
+    high: float | None = None
+    num: int | None = None  # grid sampler: points along the axis
+    log: bool = False
+    values: list[float] | None = None  # grid sampler: explicit values instead
+
+
+@dataclass
+class SpaceConfig:
+    sampler: str = "grid"  # grid | uniform | sobol | lhs
+    n: int = 0  # sample count for the random samplers
+    seed: int = 0
+    axes: list[AxisConfig] = field(default_factory=list)
+    constraints: list[str] = field(default_factory=list)  # e.g. "gains.r_alpha > gains.r0"
+
+
+@dataclass
+class ReadingConfig:
+    """A model variant run by the same study: ``overrides`` apply on top of ``model``."""
+
+    name: str = MISSING
+    overrides: dict[str, Any] = field(default_factory=dict)
+    gains: dict[str, float] = field(default_factory=dict)  # e.g. {k_ov: 0.5} for this reading
+
+
+@dataclass
+class StudyConfig:
+    name: str = MISSING
+    description: str = ""
+    space: SpaceConfig = field(default_factory=SpaceConfig)
+    scenarios: list[ScenarioConfig] = field(default_factory=list)
+    readings: list[ReadingConfig] = field(default_factory=list)  # empty: just `model`
+
+
+@dataclass
+class ExecutionConfig:
+    """How to run; changes no number."""
+
+    chunk_size: int = 2048  # variants per compiled call
+    cpu_devices: int = 0  # >0: split the host CPU into this many JAX devices; 0: as found
+    progress: bool = True
+
+
+@dataclass
+class ShardConfig:
+    index: int = 0
+    count: int = 1
+
+
+@dataclass
+class SweepAppConfig:
+    model: ModelConfig = field(default_factory=ModelConfig)
+    gains: GainsConfig = field(default_factory=GainsConfig)  # type: ignore[valid-type]
+    metric: MetricConfig = field(default_factory=MetricConfig)  # type: ignore[valid-type]
+    sim: SimConfig = field(default_factory=SimConfig)
+    sweep: StudyConfig = field(default_factory=StudyConfig)
+    execution: ExecutionConfig = field(default_factory=ExecutionConfig)
+    shard: ShardConfig = field(default_factory=ShardConfig)
+
+
+def register_sweep_configs() -> None:
+    register_configs()
+    ConfigStore.instance().store(name="sweep_schema", node=SweepAppConfig)
+
+
+def study(cfg):
+    """Validate and convert a composed ``swarm-sweep`` config into a :class:`Study`."""
+    from swarm_jax.space import Axis, Space
+    from swarm_jax.sweep import Reading, Study, scenario_set
+
+    s = cfg.sweep
+    dtype = dtype_of(cfg.sim)
+    sim = sim_options(cfg.sim)
+    if sim.record_every:
+        raise ConfigError("sim.record_every must be 0 in a sweep (metrics only, no trajectories)")
+    base = params(cfg.gains, cfg.sim, cfg.metric)
+    sp = _plain(s.space)
+    space = Space(
+        axes=tuple(Axis(name=a["name"], low=a["low"], high=a["high"], num=a["num"],
+                        log=a["log"], values=None if a["values"] is None else tuple(a["values"]))
+                   for a in sp["axes"]),
+        sampler=sp["sampler"], n=sp["n"], seed=sp["seed"],
+        constraints=tuple(sp["constraints"]))
+    if not s.scenarios:
+        raise ConfigError("sweep.scenarios is empty: a study needs at least one scenario family")
+    names = [sc.name for sc in s.scenarios]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"sweep.scenarios: names must be unique, got {names}")
+    parts = [(sc.name, sc.family, sc.seed, scenarios(sc, dtype)) for sc in s.scenarios]
+    base_model = _plain(cfg.model)
+    readings = []
+    for i, r in enumerate(s.readings or [ReadingConfig(name=base_model.get("name", "model"))]):
+        r = _plain(r) if isinstance(r, DictConfig) else dataclasses.asdict(r)
+        unknown = set(r["overrides"]) - {f.name for f in dataclasses.fields(ModelOptions)}
+        if unknown:
+            raise ConfigError(
+                f"sweep.readings[{i}].overrides: unknown model keys {sorted(unknown)}")
+        bad_gains = set(r.get("gains", {})) - {f.name for f in dataclasses.fields(Gains)}
+        if bad_gains:
+            raise ConfigError(f"sweep.readings[{i}].gains: unknown gains {sorted(bad_gains)}")
+        gains = tuple(sorted((k, float(v)) for k, v in r.get("gains", {}).items()))
+        reading = Reading(r["name"], model_options({**base_model, **r["overrides"]}), gains)
+        try:
+            validate_params(reading.base(base))
+        except ValueError as e:
+            raise ConfigError(f"sweep.readings[{i}].gains: {e}") from None
+        readings.append(reading)
+    rnames = [rd.name for rd in readings]
+    if len(set(rnames)) != len(rnames):
+        raise ConfigError(f"sweep.readings: names must be unique, got {rnames}")
+    definition = {k: _plain(cfg[k]) for k in ("sweep", "model", "gains", "metric", "sim")}
+    return Study(name=s.name, space=space, base=base, scenarios=scenario_set(parts),
+                 readings=tuple(readings), sim=sim, definition=definition)

@@ -241,41 +241,56 @@ _NON_NEGATIVE = (
 )
 
 
-def validate_params(params: Params) -> None:
-    """Raise ``ValueError`` naming the key and the rule for any invalid value.
+def param_violations(flat: dict) -> list[tuple[str, object]]:
+    """Every rule a parameter set breaks, as ``(message, mask)`` pairs; ``mask`` marks the
+    offending elements (leaves may be batched). One rule table serves
+    :func:`validate_params` (which raises) and the sweep's feasibility filter (which counts).
 
-    Works on scalars and on batched leaves (every element is checked). The rotational constants
+    ``flat`` maps dotted names (``"gains.c1"``) to scalars or arrays. The rotational constants
     obey eq. (20)'s rules: ``-1 < c1``, ``0 < c2``, ``c1 < c2``.
     """
     import numpy as np
 
-    flat = {k: np.asarray(v, dtype=float) for k, v in flat_params(params).items()}
-    for k, v in flat.items():
-        if np.isnan(v).any() or (np.isinf(v).any() and k not in ("sim.v_max", "sim.u_max")):
-            shown = v if v.ndim == 0 else v[~np.isfinite(v)][:3]
-            raise ValueError(f"{k} must be finite, got {shown}")
+    f = {k: np.asarray(v, dtype=float) for k, v in flat.items()}
+    shape = np.broadcast_shapes(*(v.shape for v in f.values()))
+    rules: list[tuple[str, object]] = []
+
+    def rule(message, bad):
+        bad = np.broadcast_to(bad, shape)
+        if bad.any():
+            rules.append((message, bad))
+
+    for k, v in f.items():
+        allow_inf = k in ("sim.v_max", "sim.u_max")
+        rule(f"{k} must be finite", np.isnan(v) | (np.isinf(v) & (not allow_inf)))
     for k in _POSITIVE:
-        if (flat[k] <= 0).any():
-            raise ValueError(f"{k} must be > 0, got {_offending(flat[k], flat[k] <= 0)}")
+        rule(f"{k} must be > 0", f[k] <= 0)
     for k in _NON_NEGATIVE:
-        if (flat[k] < 0).any():
-            raise ValueError(f"{k} must be >= 0, got {_offending(flat[k], flat[k] < 0)}")
-    c1, c2 = flat["gains.c1"], flat["gains.c2"]
-    if (c1 <= -1).any():
-        raise ValueError(f"gains.c1 must be > -1 (eq. 20), got {_offending(c1, c1 <= -1)}")
-    if (c2 <= 0).any():
-        raise ValueError(f"gains.c2 must be > 0 (eq. 20), got {_offending(c2, c2 <= 0)}")
-    bad = c1 >= c2
-    if np.broadcast_to(bad, np.broadcast_shapes(c1.shape, c2.shape)).any():
-        raise ValueError(
-            f"gains.c1 must be < gains.c2 (eq. 20), got c1={_offending(c1, bad)}, "
-            f"c2={_offending(c2, bad)}"
-        )
+        rule(f"{k} must be >= 0", f[k] < 0)
+    c1, c2 = f["gains.c1"], f["gains.c2"]
+    rule("gains.c1 must be > -1 (eq. 20)", c1 <= -1)
+    rule("gains.c2 must be > 0 (eq. 20)", c2 <= 0)
+    rule("gains.c1 must be < gains.c2 (eq. 20)", c1 >= c2)
+    return rules
+
+
+def validate_params(params: Params) -> None:
+    """Raise ``ValueError`` naming the key and the rule for the first invalid value.
+
+    Works on scalars and on batched leaves (every element is checked).
+    """
+    import numpy as np
+
+    flat = flat_params(params)
+    for message, bad in param_violations(flat):
+        keys = [k for k in flat if message.startswith(k) or f" {k}" in message]
+        shown = ", ".join(
+            f"{k}={_offending(np.asarray(flat[k], float), bad)}" for k in dict.fromkeys(keys))
+        raise ValueError(f"{message}, got {shown}")
 
 
 def _offending(v, bad):
     import numpy as np
 
-    v = np.broadcast_to(v, np.broadcast_shapes(v.shape, np.shape(bad)))
-    bad = np.broadcast_to(bad, v.shape)
+    v = np.broadcast_to(v, np.shape(bad))
     return v.item() if v.ndim == 0 else v[bad][:3].tolist()

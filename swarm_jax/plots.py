@@ -164,3 +164,105 @@ def save_gif(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: float, pat
     anim.save(path, writer=PillowWriter(fps=fps))
     plt.close(fig)
     return Path(path)
+
+
+# ------------------------------------------------------------------------------------------
+# Sweep figures
+
+PAPER_POINT = {"gains.c1": 0.7, "gains.c2": 1.8}
+
+_LABELS = {
+    "escape_rate": "escape rate (reached, no collision)",
+    "formation_error_mean": "formation error, RMS of $d_{ij} - r_0$ (length unit)",
+    "reached_rate": "fraction of scenarios reached",
+}
+
+
+def _axis_label(name: str) -> str:
+    return {"gains.c1": "$c_1$ (eq. 20)", "gains.c2": "$c_2$ (eq. 20)",
+            "gains.k_1j": "$k_{ip}^{1j}$ (eq. 24)", "gains.k_2j": "$k_{ip}^{2j}$ (eq. 24)",
+            "gains.k_jv": "$k_{iv}^{j}$ (eq. 21)", "gains.r0": "$r_0^\\alpha$ (length unit)",
+            "gains.r_alpha": "$r^\\alpha$ (length unit)", "sim.dt": "dt (s)"}.get(name, name)
+
+
+def plot_metric_map(summary, x: str, y: str, metric: str, ax, cmap="viridis", vmin=None,
+                    vmax=None, mark_paper: bool = True):
+    """One summary metric over two swept axes (mean over everything else): a heatmap when the
+    points form a grid, a scatter otherwise. Returns the mappable (for a colour bar)."""
+    table = summary.groupby([y, x])[metric].mean()
+    xs, ys = np.unique(summary[x]), np.unique(summary[y])
+    # a product grid, possibly with holes (infeasible points, e.g. c1 >= c2): a heatmap
+    on_grid = len(xs) > 1 and len(ys) > 1 and len(table) >= 0.3 * len(xs) * len(ys)
+    if on_grid:
+        grid = table.unstack(x).reindex(index=ys, columns=xs).to_numpy(float)
+        ax.set_facecolor("0.85")  # holes: points not run (infeasible)
+        mappable = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(grid), cmap=cmap,
+                                 vmin=vmin, vmax=vmax, shading="flat")
+        if np.isnan(grid).any():
+            ax.fill_between([], [], color="0.85", label="not run (infeasible)")
+    else:
+        t = table.reset_index()
+        mappable = ax.scatter(t[x], t[y], c=t[metric], cmap=cmap, vmin=vmin, vmax=vmax, s=25)
+    if mark_paper and {x, y} <= set(PAPER_POINT):
+        ax.scatter([PAPER_POINT[x]], [PAPER_POINT[y]], marker="*", s=250, c="tab:red",
+                   edgecolors="w", label="paper (c1 = 0.7, c2 = 1.8)", zorder=5)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", fontsize=8)
+    ax.set_xlabel(_axis_label(x))
+    ax.set_ylabel(_axis_label(y))
+    return mappable
+
+
+def _edges(v):
+    v = np.asarray(v, float)
+    if len(v) == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mid = (v[1:] + v[:-1]) / 2
+    return np.r_[v[0] - (mid[0] - v[0]), mid, v[-1] + (v[-1] - mid[-1])]
+
+
+def plot_sweep_heatmap(df, summary, title: str = ""):
+    """The picture of a sweep: escape rate and formation error over the first two swept axes
+    (one axis: curves; none: readings x scenarios)."""
+    from swarm_jax.results import swept_columns, with_success
+
+    axes = swept_columns(df)
+    if len(axes) >= 2:
+        x, y = axes[0], axes[1]
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 5), dpi=110)
+        m1 = plot_metric_map(summary, x, y, "escape_rate", a1, vmin=0, vmax=1)
+        fig.colorbar(m1, ax=a1, label=_LABELS["escape_rate"])
+        a1.set_title("Escape rate over the scenarios")
+        m2 = plot_metric_map(summary, x, y, "formation_error_mean", a2, cmap="magma_r")
+        fig.colorbar(m2, ax=a2, label=_LABELS["formation_error_mean"])
+        a2.set_title("Mean formation error (NaN: never formed)")
+        rest = [a for a in axes[2:]]
+        note = f" (mean over {', '.join(rest)})" if rest else ""
+        fig.suptitle(f"{title}{note}", fontsize=10)
+    elif len(axes) == 1:
+        x = axes[0]
+        fig, a1 = plt.subplots(figsize=(8, 4.5), dpi=110)
+        for reading, part in summary.groupby("reading"):
+            part = part.sort_values(x)
+            a1.plot(part[x], part["escape_rate"], marker="o", label=f"{reading}: escape rate")
+        a1.set_xlabel(_axis_label(x))
+        a1.set_ylabel(_LABELS["escape_rate"])
+        a1.set_ylim(-0.05, 1.05)
+        a1.grid(alpha=0.3)
+        a1.legend(fontsize=8)
+        a1.set_title(title, fontsize=10)
+    else:
+        ok = with_success(df)
+        table = ok.pivot_table(index="reading", columns="scenario.name", values="success",
+                               aggfunc="mean", sort=False)
+        fig, a1 = plt.subplots(figsize=(1.6 * table.shape[1] + 4, 0.45 * table.shape[0] + 2),
+                               dpi=110)
+        im = a1.imshow(table.to_numpy(float), cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
+        a1.set_xticks(range(table.shape[1]), table.columns, rotation=20, ha="right")
+        a1.set_yticks(range(table.shape[0]), table.index, fontsize=8)
+        for (i, j), v in np.ndenumerate(table.to_numpy(float)):
+            a1.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=8)
+        fig.colorbar(im, ax=a1, label="success (reached, no collision)")
+        a1.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig

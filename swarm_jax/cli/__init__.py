@@ -6,7 +6,7 @@ import functools
 import logging
 import sys
 
-from swarm_jax.config import ConfigError
+from swarm_jax.errors import SwarmJaxError
 
 log = logging.getLogger("swarm_jax")
 
@@ -18,14 +18,14 @@ def quiet_jax() -> None:
 
 
 def refuse_bad_config(task):
-    """Turn a :class:`ConfigError` into one clear line on stderr and exit status 2."""
+    """Turn refused input (:class:`SwarmJaxError`) into one clear line on stderr, status 2."""
 
     @functools.wraps(task)
     def wrapped(*args, **kwargs):
         quiet_jax()
         try:
             return task(*args, **kwargs)
-        except ConfigError as e:
+        except SwarmJaxError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
 

@@ -1,0 +1,35 @@
+# swarm-sweep: a study from sweeps/ (picked with sweep=NAME) over gains x scenarios x readings.
+defaults:
+  - sweep_schema
+  - model: default
+  - gains: paper
+  - _self_
+  - sweep: default
+
+sim:
+  dt: 0.05
+  n_steps: 8000        # 400 s
+  integrator: semi_implicit_euler
+  metric_every: 10
+  record_every: 0      # sweeps keep metrics only
+  v_max: .inf
+  u_max: .inf
+  dtype: float32
+
+execution:
+  chunk_size: 2048     # variants per compiled call (changes no result)
+  cpu_devices: 2       # split the host CPU into 2 JAX devices (one per core here); 0: leave as is
+  progress: true
+
+shard:
+  index: 0
+  count: 1
+
+hydra:
+  run:
+    dir: outputs/sweep/${sweep.name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/sweep/${sweep.name}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: shard_${shard.index}_of_${shard.count}
+  job:
+    chdir: false

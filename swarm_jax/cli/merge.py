@@ -1,0 +1,37 @@
+"""``swarm-sweep-merge DIR``: combine the shards of a multirun study into one table.
+
+Refuses shards of different studies, and missing or incomplete shards. Writes
+``DIR/results.parquet``, ``DIR/summary.json`` and ``DIR/heatmap.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from swarm_jax.errors import SwarmJaxError
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="swarm-sweep-merge", description=__doc__.split("\n")[0])
+    ap.add_argument("directory", type=Path, help="multirun directory holding the shard dirs")
+    args = ap.parse_args(argv)
+    from swarm_jax import results as R
+    from swarm_jax.sweep import read_manifest
+
+    try:
+        df = R.merge_shards(args.directory)
+    except SwarmJaxError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    first = read_manifest(R.shard_dirs(args.directory)[0])
+    R.write_outputs(args.directory, df, title=first["study"])
+    print(f"merged {len(R.shard_dirs(args.directory))} shards, {len(df)} variants -> "
+          f"{args.directory / R.RESULTS}")
+    print(R.format_best(R.summarize(df)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""``swarm-sweep``: run a study (``sweeps/NAME.yaml``) and leave its table, summary and heatmap.
+
+    swarm-sweep                                   # the default study, about a minute on a CPU
+    swarm-sweep sweep=c1_c2_escape execution.chunk_size=4096
+    swarm-sweep --multirun hydra/launcher=submitit_slurm sweep=c1_c2_escape \\
+        shard.count=8 'shard.index=range(8)'      # one job per shard; then swarm-sweep-merge DIR
+
+Re-running the same command into the same directory (``hydra.run.dir=...``) computes only the
+chunks a crash left missing.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from swarm_jax import config as C
+from swarm_jax.cli import log, refuse_bad_config
+
+C.register_sweep_configs()
+
+
+def set_cpu_devices(n: int) -> None:
+    """Split the host CPU into ``n`` JAX devices. Must run before JAX starts its backends."""
+    if n <= 0:
+        return
+    import jax
+
+    flag = f"--xla_force_host_platform_device_count={n}"
+    flags = [f for f in os.environ.get("XLA_FLAGS", "").split()
+             if not f.startswith("--xla_force_host_platform_device_count")]
+    os.environ["XLA_FLAGS"] = " ".join([*flags, flag])
+    if jax.default_backend() == "cpu" and len(jax.local_devices()) != n:
+        log.warning("execution.cpu_devices=%d not applied: JAX had already started with %d "
+                    "device(s)", n, len(jax.local_devices()))
+
+
+def run(cfg: DictConfig, out_dir: Path) -> dict:
+    from swarm_jax import results as R
+    from swarm_jax.sweep import Execution, collect, run_study
+
+    set_cpu_devices(cfg.execution.cpu_devices)
+    study = C.study(cfg)
+    execution = Execution(chunk_size=cfg.execution.chunk_size, shard_index=cfg.shard.index,
+                          shard_count=cfg.shard.count, progress=cfg.execution.progress)
+    manifest = run_study(study, out_dir, execution, log=log.info)
+    t = manifest["timing"][-1]
+    if t["variants"]:
+        log.info("compile %.1f s, run %.1f s, %.3g swarm-steps/s, %.1f%% of wall time outside "
+                 "the compiled rollouts", t["compile_seconds"], t["run_seconds"],
+                 t["swarm_steps_per_second"] or 0, 100 * (t["outside_compiled_share"] or 0))
+    if not manifest["complete"]:
+        log.warning("incomplete: run the same command again to compute the missing chunks")
+        return manifest
+    if cfg.shard.count > 1:
+        log.info("shard %d/%d complete; combine the shards with: swarm-sweep-merge %s",
+                 cfg.shard.index + 1, cfg.shard.count, out_dir.parent)
+        return manifest
+    df = collect(out_dir)
+    title = f"{study.name}: {cfg.sweep.description}".strip(": ")
+    R.write_outputs(out_dir, df, title=title)
+    summary = R.summarize(df)
+    print(f"\n{study.name}: {len(df)} variants, {len(summary)} parameter points x readings, "
+          f"{manifest['n_scenarios']} scenarios")
+    print("best points (escape rate = reached with no collision, over the scenarios):")
+    print(R.format_best(summary))
+    print(f"\nresults: {out_dir / R.RESULTS}\nsummary: {out_dir / 'summary.json'}\n"
+          f"heatmap: {out_dir / 'heatmap.png'}")
+    return manifest
+
+
+@hydra.main(config_path=str(C.CONFIG_DIR), config_name="swarm_sweep", version_base="1.3")
+@refuse_bad_config
+def main(cfg: DictConfig) -> None:
+    run(cfg, Path(HydraConfig.get().runtime.output_dir))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,186 @@
+"""Parameter spaces: axes over any numeric parameter, samplers, constraints.
+
+A point is a dict ``{"gains.c1": value, ...}`` over the swept names; everything not swept keeps
+the base value. Samplers: ``grid`` (the product of every axis' values), ``uniform``, ``sobol``
+and ``lhs`` (Latin hypercube), each on linear or log axes. Infeasible points (breaking the
+parameter rules of :func:`swarm_jax.params.param_violations`, e.g. ``-1 < c1 < c2``, or a
+user constraint such as ``"gains.r_alpha > gains.r0"``) are counted, reported and left out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+import numpy as np
+
+from swarm_jax.errors import SwarmJaxError
+from swarm_jax.params import PARAM_NAMES, Params, flat_params, param_violations
+
+SAMPLERS = ("grid", "uniform", "sobol", "lhs")
+
+
+class SpaceError(SwarmJaxError):
+    """An invalid parameter space; the message names the key."""
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept parameter: explicit ``values``, or ``[low, high]`` with ``num`` grid points
+    (grid sampler) on a linear or ``log`` scale."""
+
+    name: str
+    low: float | None = None
+    high: float | None = None
+    num: int | None = None
+    log: bool = False
+    values: tuple[float, ...] | None = None
+
+    def check(self, sampler: str, where: str) -> None:
+        if self.name not in PARAM_NAMES:
+            raise SpaceError(f"{where}.name: unknown parameter {self.name!r}; "
+                             f"known: {', '.join(PARAM_NAMES)}")
+        if self.values is not None:
+            if len(self.values) == 0:
+                raise SpaceError(f"{where}.values is empty for {self.name}")
+            if not all(math.isfinite(v) for v in self.values):
+                raise SpaceError(f"{where}.values must be finite for {self.name}")
+            if sampler != "grid":
+                raise SpaceError(f"{where}: explicit values need sampler=grid, not {sampler}")
+            return
+        if self.low is None or self.high is None:
+            raise SpaceError(f"{where}: {self.name} needs values or both low and high")
+        if not (math.isfinite(self.low) and math.isfinite(self.high)):
+            raise SpaceError(f"{where}: {self.name} range must be finite")
+        if self.high < self.low:
+            raise SpaceError(f"{where}: {self.name} range is inverted (low={self.low} > "
+                             f"high={self.high})")
+        if self.log and self.low <= 0:
+            raise SpaceError(f"{where}: {self.name} log axis needs low > 0, got {self.low}")
+        if sampler == "grid":
+            if self.num is None or self.num < 1:
+                raise SpaceError(f"{where}.num must be >= 1 for a grid axis ({self.name})")
+            if self.num > 1 and self.high == self.low:
+                raise SpaceError(f"{where}: {self.name} range is empty (low == high) with "
+                                 f"num={self.num}")
+
+    def grid_values(self) -> np.ndarray:
+        if self.values is not None:
+            return np.asarray(self.values, float)
+        if self.log:
+            return np.geomspace(self.low, self.high, self.num)
+        return np.linspace(self.low, self.high, self.num)
+
+    def scale(self, u: np.ndarray) -> np.ndarray:
+        """Map unit-interval samples to the axis."""
+        if self.log:
+            return np.exp(np.log(self.low) + u * (np.log(self.high) - np.log(self.low)))
+        return self.low + u * (self.high - self.low)
+
+
+@dataclass(frozen=True)
+class Space:
+    """A sampler over axes, with constraints; ``n`` is the sample count of random samplers."""
+
+    axes: tuple[Axis, ...]
+    sampler: str = "grid"
+    n: int = 0
+    seed: int = 0
+    constraints: tuple[str, ...] = field(default_factory=tuple)
+
+    def __post_init__(self):
+        where = "sweep.space"
+        if self.sampler not in SAMPLERS:
+            raise SpaceError(f"{where}.sampler must be one of {list(SAMPLERS)}, "
+                             f"got {self.sampler!r}")
+        names = [a.name for a in self.axes]
+        if len(set(names)) != len(names):
+            raise SpaceError(f"{where}.axes: a parameter appears twice: {names}")
+        for i, a in enumerate(self.axes):
+            a.check(self.sampler, f"{where}.axes[{i}]")
+        if self.sampler != "grid" and self.n < 1:
+            raise SpaceError(f"{where}.n (sample count) must be >= 1 for sampler "
+                             f"{self.sampler}, got {self.n}")
+        for c in self.constraints:
+            _compile_constraint(c)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(a.name for a in self.axes)
+
+    def raw_points(self) -> dict[str, np.ndarray]:
+        """All sampled points before the constraints: ``{name: (P,)}``."""
+        if not self.axes:
+            return {}
+        if self.sampler == "grid":
+            grids = np.meshgrid(*(a.grid_values() for a in self.axes), indexing="ij")
+            return {a.name: g.ravel() for a, g in zip(self.axes, grids, strict=True)}
+        d = len(self.axes)
+        if self.sampler == "uniform":
+            u = np.random.default_rng(self.seed).random((self.n, d))
+        else:
+            from scipy.stats import qmc
+
+            engine = (qmc.Sobol(d, scramble=True, seed=self.seed) if self.sampler == "sobol"
+                      else qmc.LatinHypercube(d, seed=self.seed))
+            u = engine.random(self.n)
+        return {a.name: a.scale(u[:, i]) for i, a in enumerate(self.axes)}
+
+    def points(self, base: Params) -> tuple[dict[str, np.ndarray], dict]:
+        """Feasible points and a report ``{"sampled", "feasible", "infeasible", "reasons"}``.
+
+        Raises :class:`SpaceError` if no point is feasible.
+        """
+        raw = self.raw_points()
+        n = len(next(iter(raw.values()))) if raw else 1
+        flat = {k: np.broadcast_to(np.asarray(v, float), (n,)) for k, v in
+                flat_params(base).items()}
+        flat.update(raw)
+        bad = np.zeros(n, bool)
+        reasons: dict[str, int] = {}
+        for message, mask in param_violations(flat):
+            reasons[message] = int(mask.sum())
+            bad |= mask
+        for c in self.constraints:
+            ok = np.broadcast_to(_evaluate_constraint(c, flat), (n,))
+            reasons[f"constraint {c!r}"] = int((~ok).sum())
+            bad |= ~ok
+        keep = ~bad
+        report = {"sampled": int(n), "feasible": int(keep.sum()), "infeasible": int(bad.sum()),
+                  "reasons": {k: v for k, v in reasons.items() if v}}
+        if not keep.any():
+            raise SpaceError(f"sweep.space: no feasible point among {n} sampled; "
+                             f"reasons: {report['reasons']}")
+        return {k: np.asarray(v)[keep] for k, v in raw.items()}, report
+
+
+_ALLOWED = {"abs": np.abs, "min": np.minimum, "max": np.maximum, "sqrt": np.sqrt,
+            "log": np.log, "exp": np.exp}
+
+
+def _namespace(flat: dict[str, np.ndarray]) -> dict:
+    groups: dict[str, dict] = {}
+    for k, v in flat.items():
+        g, _, leaf = k.partition(".")
+        groups.setdefault(g, {})[leaf] = v
+    return {g: SimpleNamespace(**d) for g, d in groups.items()} | _ALLOWED
+
+
+def _compile_constraint(expr: str):
+    try:
+        code = compile(expr, "<constraint>", "eval")
+    except SyntaxError as e:
+        raise SpaceError(f"sweep.space.constraints: cannot parse {expr!r}: {e.msg}") from None
+    probe = {k: np.ones(1) for k in PARAM_NAMES}
+    try:
+        eval(code, {"__builtins__": {}}, _namespace(probe))  # noqa: S307 - names are ours only
+    except Exception as e:  # noqa: BLE001 - any failure is a bad constraint
+        raise SpaceError(f"sweep.space.constraints: {expr!r} does not evaluate "
+                         f"({type(e).__name__}: {e}); use names like gains.c1") from None
+    return code
+
+
+def _evaluate_constraint(expr: str, flat: dict[str, np.ndarray]) -> np.ndarray:
+    code = _compile_constraint(expr)
+    return np.asarray(eval(code, {"__builtins__": {}}, _namespace(flat)), bool)  # noqa: S307

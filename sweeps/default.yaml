@@ -1,0 +1,15 @@
+# @package _global_
+# What a bare `swarm-sweep` runs: escape rate and formation error over a 12 x 12 grid of the
+# rotational constants (c1, c2) of eq. (20), on the paper's U-trap and 63 random U-traps.
+# Infeasible points (c1 >= c2) are counted and left out. About a minute on a 2-core CPU.
+sweep:
+  name: default
+  description: escape rate over (c1, c2), paper U-trap + 63 random U-traps
+  space:
+    sampler: grid
+    axes:
+      - {name: gains.c1, low: -0.9, high: 2.4, num: 12}
+      - {name: gains.c2, low: 0.1, high: 3.4, num: 12}
+  scenarios:
+    - {name: paper_u_trap, family: paper_u_trap}
+    - {name: u_trap, family: u_trap, count: 63, seed: 0}

@@ -233,6 +233,17 @@ def _variant_frame(study: Study, reading: int, points: dict, v: np.ndarray,
     return pd.DataFrame(cols)
 
 
+def _fault(point: str, done: int) -> None:
+    """Fault injection for the crash tests: ``SWARM_JAX_FAULT=point:n`` kills this process
+    with SIGKILL (as ``kill -9`` would) the ``n``-th time ``point`` is reached. Points:
+    ``after_chunk_file`` (chunk written, not yet in the manifest) and ``after_manifest``."""
+    spec = os.environ.get("SWARM_JAX_FAULT")
+    if spec and spec == f"{point}:{done}":
+        import signal
+
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
 def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  # noqa: B008
               log: Callable[[str], None] = print) -> dict:
     """Run (or resume) the chunks of this shard of ``study`` into ``out_dir``.
@@ -303,6 +314,7 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
         bar = tqdm(total=sum(min(C, n_var - k * C) for _, k in todo), unit="variant",
                    desc=study.name, smoothing=0.1)
     t_wall = time.perf_counter()
+    n_written = 0
     for r in sorted({r for r, _ in todo}):
         rd = study.readings[r]
         base = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), rd.base(study.base))
@@ -327,10 +339,13 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
             data = parquet_bytes(df)
             fname = chunk_name(r, k)
             atomic_write_bytes(out_dir / "chunks" / fname, data)
+            n_written += 1
+            _fault("after_chunk_file", n_written)
             manifest["chunks"][fname] = {"file": fname, "reading": rd.name, "chunk": k,
                                          "rows": len(v), "sha256": sha256(data),
                                          "seconds": t1 - t0}
             write_manifest(out_dir, manifest)
+            _fault("after_manifest", n_written)
             timing["run_seconds"] += t1 - t0
             timing["io_seconds"] += time.perf_counter() - t1
             timing["variants"] += len(v)

@@ -1,0 +1,163 @@
+"""The sweep engine and ``swarm-sweep``: resumable, chunking-invariant, one compile, refusals."""
+
+import json
+import logging
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_dir
+
+from swarm_jax import config as C
+from swarm_jax import results as R
+from swarm_jax.sweep import Execution, StudyError, collect, run_study
+
+C.register_sweep_configs()
+TINY = ["sweep=ci_smoke", "sim.n_steps=300", "sim.metric_every=10"]
+
+
+def _cfg(*overrides):
+    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
+        return compose(config_name="swarm_sweep", overrides=list(overrides))
+
+
+def _run(out, chunk, *overrides):
+    study = C.study(_cfg(*TINY, *overrides))
+    manifest = run_study(study, out, Execution(chunk_size=chunk, progress=False),
+                         log=lambda _: None)
+    return manifest, collect(out)
+
+
+def _cli(*args, env=None, timeout=300):
+    cmd = [sys.executable, "-m", "swarm_jax.cli.sweep", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                          env={**os.environ, **(env or {})})
+
+
+def test_chunk_size_changes_no_result(tmp_path):
+    _, a = _run(tmp_path / "a", 5)
+    _, b = _run(tmp_path / "b", 28)
+    assert len(a) == 28
+    pd.testing.assert_frame_equal(a, b)  # bit for bit
+
+
+def test_one_compilation_for_all_chunks(tmp_path, caplog):
+    jax.config.update("jax_log_compiles", True)
+    try:
+        with caplog.at_level(logging.WARNING):
+            manifest, df = _run(tmp_path, 3)
+    finally:
+        jax.config.update("jax_log_compiles", False)
+    chunk_compiles = [r for r in caplog.records if "Compiling jit(chunk)" in r.getMessage()]
+    assert len(manifest["chunks"]) == 10  # 28 variants in chunks of 3
+    assert len(chunk_compiles) == 1
+
+
+def test_table_has_every_parameter_label_and_metric(tmp_path):
+    _, df = _run(tmp_path, 16)
+    from swarm_jax.metrics import METRIC_NAMES
+    from swarm_jax.params import PARAM_NAMES
+
+    for col in [*PARAM_NAMES, *METRIC_NAMES, "scenario.family", "scenario.seed",
+                "scenario.index", "model.link_kd", "reading", "point", "variant"]:
+        assert col in df.columns, col
+    assert set(df["scenario.name"]) == {"paper_u_trap", "u_trap"}
+    assert (df["gains.c1"] < df["gains.c2"]).all()
+
+
+def test_other_study_or_chunking_in_same_directory_is_refused(tmp_path):
+    _run(tmp_path, 16)
+    with pytest.raises(StudyError, match="holds another study"):
+        _run(tmp_path, 16, "gains.k_tp=3.0")
+    with pytest.raises(StudyError, match="chunk_size"):
+        _run(tmp_path, 8)
+
+
+@pytest.mark.parametrize("fault, kept", [("after_chunk_file:2", 1), ("after_manifest:3", 3)])
+def test_resume_after_kill_9_equals_uninterrupted_run(tmp_path, fault, kept):
+    """Killed with SIGKILL between writing a chunk and recording it, or right after recording:
+    the rerun keeps exactly the recorded chunks and the final table equals a clean run's."""
+    args = [*TINY, "execution.chunk_size=4", "execution.progress=false", "execution.cpu_devices=0"]
+    crashed = _cli(*args, f"hydra.run.dir={tmp_path / 'crash'}", env={"SWARM_JAX_FAULT": fault})
+    assert crashed.returncode == -9
+    manifest = json.loads((tmp_path / "crash" / "manifest.json").read_text())
+    assert not manifest["complete"] and not (tmp_path / "crash" / "results.parquet").exists()
+    with pytest.raises(StudyError, match="incomplete"):
+        R.load(tmp_path / "crash")
+    resumed = _cli(*args, f"hydra.run.dir={tmp_path / 'crash'}")
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{kept} already done" in resumed.stdout + resumed.stderr
+    clean = _cli(*args, f"hydra.run.dir={tmp_path / 'clean'}")
+    assert clean.returncode == 0, clean.stderr
+    pd.testing.assert_frame_equal(R.load(tmp_path / "crash"), R.load(tmp_path / "clean"))
+
+
+def test_ci_smoke_cli_outputs(tmp_path):
+    r = _cli("sweep=ci_smoke", f"hydra.run.dir={tmp_path}", "execution.progress=false")
+    assert r.returncode == 0, r.stderr
+    df = R.load(tmp_path)
+    assert len(df) == 28 and df["nonfinite"].sum() == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert len(summary["points"]) == 7 and summary["best"]
+    assert (tmp_path / "heatmap.png").stat().st_size > 10_000
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["complete"] and manifest["environment"]["jax"] == jax.__version__
+    assert manifest["points"]["infeasible"] == 2
+    assert "best points" in r.stdout
+    grid = R.load_grid(tmp_path, "escape_rate")
+    assert grid.dims == ("gains.c1", "gains.c2") and grid.shape == (3, 3)
+
+
+@pytest.mark.parametrize("override, message", [
+    ("sweep.space.axes=[{name: gains.c9, low: 0, high: 1, num: 2}]", "unknown parameter"),
+    ("sweep.space.axes=[{name: gains.c1, low: 1, high: 0, num: 2}]", "range is inverted"),
+    ("sweep.space.sampler=halton", "sampler must be one of"),
+    ("sweep.space.sampler=sobol", "sample count"),
+    ("execution.chunk_size=0", "chunk_size must be >= 1"),
+    ("sweep.scenarios=[]", "sweep.scenarios is empty"),
+])
+def test_bad_study_refused_before_compute(tmp_path, override, message):
+    r = _cli(*TINY, override, f"hydra.run.dir={tmp_path}")
+    assert r.returncode == 2, r.stderr
+    assert message in r.stderr
+    assert not (tmp_path / "manifest.json").exists()
+
+
+def test_unwritable_output_directory_is_refused(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    r = _cli(*TINY, f"hydra.run.dir={blocker / 'sub'}")
+    assert r.returncode != 0
+    assert "file" in r.stderr
+
+
+def test_submitit_local_shards_and_merge(tmp_path):
+    r = _cli("--multirun", "hydra/launcher=submitit_local", *TINY, "execution.chunk_size=4",
+             "execution.progress=false", "execution.cpu_devices=0", "shard.count=2",
+             "shard.index=0,1", f"hydra.sweep.dir={tmp_path}",
+             "hydra.launcher.timeout_min=10", timeout=600)
+    assert r.returncode == 0, r.stderr
+    shards = R.shard_dirs(tmp_path)
+    assert len(shards) == 2
+    merged = subprocess.run([sys.executable, "-m", "swarm_jax.cli.merge", str(tmp_path)],
+                            capture_output=True, text=True, timeout=120)
+    assert merged.returncode == 0, merged.stderr
+    df = R.load(tmp_path)
+    assert len(df) == 28 and sorted(df["variant"]) == list(range(28))
+    # the same table as one unsharded run
+    _, single = _run(tmp_path / "single", 4)
+    pd.testing.assert_frame_equal(df.reset_index(drop=True), single.reset_index(drop=True))
+
+
+def test_merge_refuses_shards_of_different_studies(tmp_path):
+    for i, extra in enumerate([[], ["gains.k_tp=3.0"]]):
+        study = C.study(_cfg(*TINY, *extra))
+        run_study(study, tmp_path / f"shard_{i}", Execution(chunk_size=16, shard_index=i,
+                                                            shard_count=2, progress=False),
+                  log=lambda _: None)
+    with pytest.raises(StudyError, match="different studies"):
+        R.merge_shards(Path(tmp_path))

@@ -46,7 +46,7 @@ class ModelConfig:
     obstacle_sum: str = "sum"
     obstacle_damping_sign: int = 1
     rotation: bool = True
-    rotation_gain_force: str = "per_obstacle"
+    rotation_gain_force: str = "sum_sensed"
     rotation_gain_norm: str = "sum_of_norms"
     link_kd: str = "zero_at_r0"
     link_kd_sign: str = "force"

@@ -177,10 +177,14 @@ class ModelOptions:
 #: The most literal reading of every equation (NOTES.md): what the text prints.
 PAPER_LITERAL = ModelOptions()
 
-#: The project's default reading; chosen by the interpretation study (README, ``docs/readings.md``).
+#: The project's default reading, chosen by the interpretation study (``sweeps/
+#: interpretations.yaml``, README): the only combination of readings that reaches both paper
+#: cases, with their printed rotation directions, keeping the formation and without collision.
+#: It departs from the literal text in three places: F_op in eq. (19) is the sum over the sensed
+#: obstacles (row 5a), w uses ||F_t|| + ||F_op|| (row 5b) and k_d puts the link zero at r0 (7).
 DEFAULT_MODEL = ModelOptions(
     obstacle_sum="sum",
-    rotation_gain_force="per_obstacle",
+    rotation_gain_force="sum_sensed",
     rotation_gain_norm="sum_of_norms",
     link_kd="zero_at_r0",
 )

@@ -76,8 +76,11 @@ def param_columns(df: pd.DataFrame) -> list[str]:
 
 
 def swept_columns(df: pd.DataFrame) -> list[str]:
-    """Parameters that take more than one value in the table, in column order."""
-    return [c for c in param_columns(df) if df[c].nunique() > 1]
+    """Parameters that take more than one value within a reading (the study's axes; a gain
+    set by a reading, such as ``k_ov``, is not an axis), in column order."""
+    by = df.groupby("reading") if "reading" in df.columns else None
+    return [c for c in param_columns(df)
+            if (by[c].nunique().max() if by is not None else df[c].nunique()) > 1]
 
 
 def with_success(df: pd.DataFrame) -> pd.DataFrame:
@@ -166,3 +169,33 @@ def format_best(summary: pd.DataFrame, k: int = 5) -> str:
             "time_to_target_median"]
     return best[cols].to_string(index=False, float_format=lambda x: f"{x:.3g}")
 
+
+
+def outcome_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Per (reading, scenario) outcome of a study without swept axes (the interpretation
+    study): reached or stalled, time to target, formation error, minimum distances."""
+
+    def outcome(row) -> str:
+        if row["nonfinite"]:
+            return "diverged"
+        if row["reached"]:
+            return "reached" + (" (collision)" if row["collisions"] else "")
+        return "stalled" if row["stalled"] else "not reached"
+
+    out = df.assign(outcome=df.apply(outcome, axis=1))
+    cols = ["reading", "scenario.name", "outcome", "time_to_target", "formation_error",
+            "min_pair_distance", "min_obstacle_clearance", "collisions"]
+    return out[cols].reset_index(drop=True)
+
+
+def markdown(df: pd.DataFrame, floatfmt: str = ".1f") -> str:
+    """A GitHub-flavoured Markdown table (no extra dependency)."""
+    def cell(v):
+        if isinstance(v, float):
+            return "–" if pd.isna(v) else format(v, floatfmt)
+        return str(v)
+
+    head = "| " + " | ".join(map(str, df.columns)) + " |"
+    rule = "|" + "|".join("---" for _ in df.columns) + "|"
+    rows = ["| " + " | ".join(cell(v) for v in r) + " |" for r in df.itertuples(index=False)]
+    return "\n".join([head, rule, *rows])

@@ -137,3 +137,20 @@ def test_rotation_off_stalls_in_the_u_trap_and_on_escapes():
     on, _ = simulate(Params(), sj.paper_u_trap(), DEFAULT_MODEL, sim)
     assert bool(off.stalled) and not bool(off.reached)
     assert bool(on.reached) and not bool(on.stalled) and int(on.collisions) == 0
+
+
+@pytest.mark.parametrize("scenario", [sj.paper_u_trap, sj.paper_wall])
+def test_default_preset_reaches_both_paper_cases_in_formation(scenario):
+    """README claim: the default reading reaches both paper cases (printed rotation
+    directions) with the formation kept and no collision."""
+    m, _ = simulate(Params(), scenario(), DEFAULT_MODEL, SimOptions(n_steps=8000))
+    assert bool(m.reached) and int(m.collisions) == 0
+    assert float(m.formation_error) < 1.0 and float(m.min_pair_distance) > 15.0
+
+
+def test_paper_literal_pulls_linked_robots_into_each_other():
+    """README finding: with eq. (25) as printed the link force attracts at short range
+    (NOTES.md row 7), robots collide and never form the formation."""
+    m, _ = simulate(Params(), sj.paper_u_trap(), sj.PAPER_LITERAL, SimOptions(n_steps=8000))
+    assert not bool(m.reached) and int(m.collisions) > 0
+    assert float(m.min_pair_distance) < 1.0

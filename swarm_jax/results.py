@@ -188,6 +188,24 @@ def outcome_table(df: pd.DataFrame) -> pd.DataFrame:
     return out[cols].reset_index(drop=True)
 
 
+def outcome_pivot(df: pd.DataFrame) -> pd.DataFrame:
+    """:func:`outcome_table` compacted: one row per reading, one column per scenario
+    (``reached 167 s`` / ``stalled`` / ...), then the formation error (mean over scenarios),
+    the smallest robot-robot and robot-obstacle distances and the total collisions."""
+    t = outcome_table(df)
+    t["cell"] = [o if o != "reached" else f"reached {tt:.0f} s"
+                 for o, tt in zip(t["outcome"], t["time_to_target"], strict=True)]
+    order = list(dict.fromkeys(t["reading"]))
+    wide = t.pivot(index="reading", columns="scenario.name", values="cell")
+    wide = wide[list(dict.fromkeys(t["scenario.name"]))].reindex(order)
+    g = t.groupby("reading", sort=False)
+    wide["formation error"] = g["formation_error"].mean().reindex(order)
+    wide["min pair dist."] = g["min_pair_distance"].min().reindex(order)
+    wide["min clearance"] = g["min_obstacle_clearance"].min().reindex(order)
+    wide["collisions"] = g["collisions"].sum().reindex(order)
+    return wide.reset_index()
+
+
 def markdown(df: pd.DataFrame, floatfmt: str = ".1f") -> str:
     """A GitHub-flavoured Markdown table (no extra dependency)."""
     def cell(v):

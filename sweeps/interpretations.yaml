@@ -2,9 +2,10 @@
 # The interpretation study (README "Which reading reproduces the paper"): every NOTES.md reading
 # and the combinations that matter, on both paper scenarios. Readings are overrides of
 # model=paper_literal (the most literal reading of every equation), which is reported as it is.
-#   rows: 2 obstacle_sum, 3 obstacle_damping_sign (with k_ov > 0), 5a rotation_gain_force,
 #         5b rotation_gain_norm, 7 link_kd / link_kd_sign; 10 is the scenario layout.
 # The wall case runs with the printed counter-clockwise rotation and with clockwise.
+# Reading names: r0_<obstacle_sum>_<rotation_gain_force>_<rotation_gain_norm> use the link zero at
+# r0; the default preset is r0_sum_sum_sensed_sum_of_norms. Runs in about 2 minutes (22 compiles).
 defaults:
   - override /model: paper_literal
 
@@ -39,8 +40,8 @@ sweep:
     - {name: r0_own_per_obstacle_sum_of_norms, overrides: {link_kd: zero_at_r0, obstacle_sum: own, rotation_gain_force: per_obstacle, rotation_gain_norm: sum_of_norms}}
     - {name: r0_own_sum_sensed_vector_sum, overrides: {link_kd: zero_at_r0, obstacle_sum: own, rotation_gain_force: sum_sensed, rotation_gain_norm: vector_sum}}
     - {name: r0_own_sum_sensed_sum_of_norms, overrides: {link_kd: zero_at_r0, obstacle_sum: own, rotation_gain_force: sum_sensed, rotation_gain_norm: sum_of_norms}}
-    - {name: r0_sum_per_obstacle_sum_of_norms_no_rotation, overrides: {link_kd: zero_at_r0, rotation_gain_norm: sum_of_norms, rotation: false}}
-    - {name: r0_sum_of_norms_damping_plus, overrides: {link_kd: zero_at_r0, rotation_gain_norm: sum_of_norms, obstacle_damping_sign: 1}, gains: {k_ov: 0.5}}
-    - {name: r0_sum_of_norms_damping_minus, overrides: {link_kd: zero_at_r0, rotation_gain_norm: sum_of_norms, obstacle_damping_sign: -1}, gains: {k_ov: 0.5}}
+    - {name: default_no_rotation, overrides: {link_kd: zero_at_r0, rotation_gain_force: sum_sensed, rotation_gain_norm: sum_of_norms, rotation: false}}
+    - {name: default_damping_plus_kov0.5, overrides: {link_kd: zero_at_r0, rotation_gain_force: sum_sensed, rotation_gain_norm: sum_of_norms, obstacle_damping_sign: 1}, gains: {k_ov: 0.5}}
+    - {name: default_damping_minus_kov0.5, overrides: {link_kd: zero_at_r0, rotation_gain_force: sum_sensed, rotation_gain_norm: sum_of_norms, obstacle_damping_sign: -1}, gains: {k_ov: 0.5}}
 execution:
   chunk_size: 4

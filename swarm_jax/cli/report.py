@@ -18,6 +18,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="swarm-report", description=__doc__.split("\n")[0])
     ap.add_argument("directory", type=Path)
     ap.add_argument("--best", type=int, default=10, help="rows of best points (swept studies)")
+    ap.add_argument("--long", action="store_true",
+                    help="one row per reading and scenario instead of one per reading")
     args = ap.parse_args(argv)
     from swarm_jax import results as R
 
@@ -33,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
                 "time_to_target_median"]
         print(R.markdown(R.best_points(summary, args.best)[cols], ".3g"))
     else:
-        print(R.markdown(R.outcome_table(df)))
+        print(R.markdown(R.outcome_table(df) if args.long else R.outcome_pivot(df)))
     return 0
 
 

@@ -1,0 +1,65 @@
+"""Variants per second of the default study (``swarm-sweep``) with one and two CPU devices,
+and the share of wall time spent outside the compiled rollouts.
+
+    python benchmarks/sweep_default.py            # writes benchmarks/results/sweep_default.json
+
+Each configuration runs ``swarm-sweep`` in a fresh process (the device count is fixed when JAX
+starts) into a temporary directory and reads the timing its manifest records. The share
+outside the compiled rollouts is reported twice: over the whole run (compilation included) and
+over the chunk loop only (host-side gathering, Parquet writing, manifest updates).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def run(devices: int, extra: list[str]) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "swarm_jax.cli.sweep", f"hydra.run.dir={tmp}",
+               "execution.progress=false", f"execution.cpu_devices={devices}", *extra]
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        process_wall = time.perf_counter() - t0
+        manifest = json.loads((Path(tmp) / "manifest.json").read_text())
+    t = manifest["timing"][-1]
+    loop = t["run_seconds"] + t["io_seconds"]
+    return {
+        "cpu_devices": devices, "variants": t["variants"], "n_steps": manifest["n_steps"],
+        "compile_seconds": t["compile_seconds"], "run_seconds": t["run_seconds"],
+        "engine_wall_seconds": t["wall_seconds"], "process_wall_seconds": process_wall,
+        "variants_per_second": t["variants"] / t["wall_seconds"],
+        "swarm_steps_per_second": t["swarm_steps_per_second"],
+        "outside_compiled_share_with_compile": t["outside_compiled_share"],
+        "outside_compiled_share_chunk_loop": 1 - t["run_seconds"] / loop,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" /
+                    "sweep_default.json")
+    ap.add_argument("overrides", nargs="*", help="extra swarm-sweep overrides")
+    args = ap.parse_args()
+    rows = [run(d, args.overrides) for d in (1, 2)]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(rows, indent=2) + "\n")
+    print("| CPU devices | variants | compile s | run s | variants/s | swarm-steps/s | "
+          "outside compiled (with compile) | outside compiled (chunk loop) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['cpu_devices']} | {r['variants']} | {r['compile_seconds']:.1f} | "
+              f"{r['run_seconds']:.1f} | {r['variants_per_second']:.0f} | "
+              f"{r['swarm_steps_per_second']:.3g} | "
+              f"{100 * r['outside_compiled_share_with_compile']:.1f}% | "
+              f"{100 * r['outside_compiled_share_chunk_loop']:.1f}% |")
+
+
+if __name__ == "__main__":
+    main()

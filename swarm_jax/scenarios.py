@@ -169,7 +169,7 @@ class ScenarioSpec:
     spacing: tuple[float, float] = (18.0, 26.0)  # distance between neighbouring obstacles
     start_distance: tuple[float, float] = (120.0, 160.0)  # start cluster from the obstacle
     target_distance: tuple[float, float] = (60.0, 100.0)  # target behind the obstacle
-    cluster_size: float = 50.0  # robots start uniformly in a square of this side
+    cluster_size: float = 50.0  # robots start in a square of this side (jittered grid)
     clutter_box: float = 140.0  # clutter: obstacles uniform in a square of this side
 
     def __post_init__(self):
@@ -224,10 +224,23 @@ def _obstacle_polyline(spec: ScenarioSpec, key) -> jax.Array:
     return jnp.array([[0.0, -0.5], [0.0, 0.5]]) * w
 
 
+def start_cluster(key: jax.Array, n: int, size: float) -> jax.Array:
+    """``n`` random start positions in a square of side ``size`` centred on 0, unlinked as
+    the paper's are but never on top of each other: one per cell of a jittered grid (cells
+    drawn at random), so two robots are at least 0.4 cell sides apart. Shape ``(n, 2)``."""
+    k_cells, k_jit = jax.random.split(key)
+    side = math.ceil(math.sqrt(n))
+    cell = size / side
+    cells = jax.random.permutation(k_cells, side * side)[:n]
+    centres = (jnp.stack([cells % side, cells // side], axis=-1) + 0.5) * cell - size / 2
+    return centres + jax.random.uniform(k_jit, (n, 2), minval=-0.3, maxval=0.3) * cell
+
+
 def make_scenario(key: jax.Array, spec: ScenarioSpec) -> Scenario:
     """One procedural scenario of ``spec.family``: a pure function of ``key``.
 
-    Robots start in a square cluster ``start_distance`` in front of the obstacle, the target
+    Robots start in a square cluster (:func:`start_cluster`) ``start_distance`` in front of
+    the obstacle, the target
     lies ``target_distance`` behind it. Batch with ``jax.vmap(lambda k: make_scenario(k, spec))``.
     """
     k_geo, k_sp, k_rot, k_pos, k_start, k_cl, k_tg, k_dir, k_clut = jax.random.split(key, 9)
@@ -244,7 +257,7 @@ def make_scenario(key: jax.Array, spec: ScenarioSpec) -> Scenario:
     start_d = _uniform(k_start, spec.start_distance)
     depth_hint = spec.depth[1] if spec.family in ("u_trap", "l_shape") else 0.0
     start = jnp.array([-depth_hint, 0.0]) - jnp.stack([start_d, 0.0])
-    robots = start + (jax.random.uniform(k_cl, (spec.n_robots, 2)) - 0.5) * spec.cluster_size
+    robots = start + start_cluster(k_cl, spec.n_robots, spec.cluster_size)
     target = jnp.stack([_uniform(k_tg, spec.target_distance), 0.0])
     theta = jnp.deg2rad(_uniform(k_rot, spec.orientation_deg))
     rot = jnp.array([[jnp.cos(theta), -jnp.sin(theta)], [jnp.sin(theta), jnp.cos(theta)]])

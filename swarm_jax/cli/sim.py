@@ -21,8 +21,10 @@ from swarm_jax.cli import log, refuse_bad_config
 from swarm_jax.params import flat_params
 from swarm_jax.rollout import simulate
 from swarm_jax.scenarios import batch_size, take
+from swarm_jax.search.config import register_search_configs
 
 C.register_configs()
+register_search_configs()  # configs/search_trial.yaml: the trial mode of docs/search.md
 
 
 def _json_value(v):
@@ -76,10 +78,29 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     return record
 
 
+def search_trial(cfg: DictConfig, out_dir: Path) -> float:
+    """Trial mode (``--config-name=search_trial``): the search objective of ``cfg.gains`` over
+    the study's training scenarios, the float a Hydra sweeper (Optuna) minimises."""
+    from swarm_jax.search.config import evaluate_trial
+
+    t0 = time.perf_counter()
+    obj = evaluate_trial(cfg)
+    value = min(float(obj["objective"]), float(cfg.infeasible_value))  # diverged: inf -> cap
+    out_dir.mkdir(parents=True, exist_ok=True)
+    record = {"study": cfg.study, "gains": OmegaConf.to_container(cfg.gains),
+              "value": value, "objectives": {k: _json_value(v) for k, v in obj.items()},
+              "wall_seconds": time.perf_counter() - t0}
+    (out_dir / "trial.json").write_text(json.dumps(record, indent=2) + "\n")
+    print(f"{cfg.study}: objective {value:.6g} ({obj})")
+    return value
+
+
 @hydra.main(config_path=str(C.CONFIG_DIR), config_name="sim", version_base="1.3")
 @refuse_bad_config
 def main(cfg: DictConfig) -> float:
     out_dir = Path(HydraConfig.get().runtime.output_dir)
+    if cfg.get("search_trial"):
+        return search_trial(cfg, out_dir)
     record = run(cfg, out_dir)
     m = record["metrics"]
     width = max(map(len, m))

@@ -1,0 +1,187 @@
+"""``swarm-search``: tune gains for escape success and formation error, report on held-out seeds.
+
+    swarm-search                                   # Sobol over (c1, c2), the u_trap_c1c2 study
+    swarm-search search=es budget=256
+    swarm-search search_study=link_gains search=optax
+
+Outputs in the Hydra run dir: ``evaluations.parquet`` (every point on the training scenarios),
+``pareto.csv`` / ``pareto.parquet`` / ``pareto.png`` (escape rate against formation error),
+``convergence.csv`` / ``convergence.png`` (best objective against evaluations), ``heldout.csv``
+(the best point, the front's best points and the base gains on the held-out scenarios and the
+paper cases), ``summary.json``, and ``gains/best.yaml`` in the format of ``configs/gains/`` so
+that ``swarm-sim 'hydra.searchpath=[file://RUN_DIR]' gains=best`` (and ``swarm-sweep``) load it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from pathlib import Path
+
+import hydra
+import numpy as np
+import pandas as pd
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from swarm_jax import config as C
+from swarm_jax.cli import log, refuse_bad_config
+from swarm_jax.search import config as SC
+
+SC.register_search_configs()
+
+
+def write_gains_yaml(path: Path, gains: dict, name: str, comment: str) -> None:
+    """A gains config in the format of ``configs/gains/paper.yaml`` (``name`` + every gain)."""
+    from swarm_jax.params import Gains
+
+    lines = [f"# {line}" for line in comment.splitlines()] + [f"name: {name}"]
+    for f in dataclasses.fields(Gains):
+        lines.append(f"{f.name}: {float(gains[f.name])!r}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _gains_of(problem, row) -> dict:
+    from swarm_jax.params import flat_params
+
+    g = {k.split(".", 1)[1]: float(v) for k, v in flat_params(problem.base).items()
+         if k.startswith("gains.")}
+    for n in problem.names:
+        g[n.split(".", 1)[1]] = float(row[n])
+    return g
+
+
+def _json(v):
+    if isinstance(v, float | np.floating):
+        return None if not math.isfinite(float(v)) else float(v)
+    if isinstance(v, np.integer | np.bool_):
+        return v.item()
+    return v
+
+
+def run(cfg: DictConfig, out_dir: Path) -> dict:
+    from swarm_jax import scenarios as S
+    from swarm_jax.search.objectives import pareto_front
+    from swarm_jax.search.problem import check_memory, make_variant_evaluator, masked_objectives
+    from swarm_jax.search.strategies import check_budget, run_search
+
+    strat = SC.strategy(cfg.search)
+    check_budget(strat, len(cfg.space.axes), cfg.budget)  # before building any scenario
+    if cfg.front_top < 0:
+        raise SC.SearchError(f"front_top must be >= 0, got {cfg.front_top}")
+    built = SC.build(cfg)
+    problem = built.problem
+    limit = None if cfg.memory_limit_gb is None else int(cfg.memory_limit_gb * 2**30)
+    # the report: held-out scenarios, the paper cases, and the training set, in one batch
+    sets = [("heldout", built.heldout), *built.report.items(), ("train", problem.scenarios)]
+    sizes = [S.batch_size(b) for _, b in sets]
+    report = dataclasses.replace(problem, scenarios=S.stack([b for _, b in sets]))
+    n_report = cfg.front_top + 2
+    check_memory(report, n_report, limit, key="front_top")  # before any compute
+    log.info("study %s: %d axes %s, %d training scenarios, %d held-out, strategy %s, budget %d",
+             cfg.study, problem.dim, list(problem.names), problem.n_scenarios,
+             sizes[0], strat.name, cfg.budget)
+    t0 = time.perf_counter()
+    hist = run_search(problem, strat, int(cfg.budget), limit, log=log.info)
+    wall = time.perf_counter() - t0
+    out_dir.mkdir(parents=True, exist_ok=True)
+    df = hist.frame()
+    df.to_parquet(out_dir / "evaluations.parquet", index=False)
+    valid = df["feasible"].to_numpy() & (df["diverged"].to_numpy() == 0)
+    front = pareto_front(df["escape_rate"], df["formation_error"], valid)
+    pareto = df[front].sort_values("formation_error")
+    pareto.to_csv(out_dir / "pareto.csv", index=False)
+    pareto.to_parquet(out_dir / "pareto.parquet", index=False)
+    conv = hist.convergence()
+    conv.to_csv(out_dir / "convergence.csv", index=False)
+    best = hist.best()
+
+    # the best point, the front's best by objective, and the base gains, on every set
+    base_x = np.array([[float(getattr(problem.base.gains, n.split(".", 1)[1]))
+                        for n in problem.names]])
+    cand = [("best", best[list(problem.names)].to_numpy(float)[None])]
+    top = pareto.sort_values("objective").head(cfg.front_top)
+    cand += [(f"front_{i}", r[list(problem.names)].to_numpy(float)[None])
+             for i, (_, r) in enumerate(top.iterrows())]
+    cand.append(("base", base_x))
+    xs = np.concatenate([x for _, x in cand])
+    m, ok = make_variant_evaluator(report, n_report)(xs)
+    rows, lo = [], 0
+    for (set_name, _), size in zip(sets, sizes, strict=True):
+        obj = masked_objectives({k: v[:, lo:lo + size] for k, v in m.items()}, ok,
+                                problem.weights)
+        lo += size
+        for i, (label, _) in enumerate(cand):
+            if set_name == "train" and label != "base":
+                continue  # the search already scored these on the training set
+            rows.append({"set": set_name, "point": label,
+                         **{n: xs[i, j] for j, n in enumerate(problem.names)},
+                         **{k: float(np.asarray(v)[i]) for k, v in obj.items()}})
+    rep = pd.DataFrame(rows)
+    rep.to_csv(out_dir / "heldout.csv", index=False)
+
+    gains = _gains_of(problem, best)
+    write_gains_yaml(out_dir / "gains" / "best.yaml", gains, "best",
+                     f"swarm-search study={cfg.study} strategy={strat.name} budget={cfg.budget}\n"
+                     f"train objective {best['objective']:.4g}, escape rate "
+                     f"{best['escape_rate']:.3g}, formation error {best['formation_error']:.4g}\n"
+                     f"use: swarm-sim 'hydra.searchpath=[file://{out_dir.resolve()}]' gains=best")
+    summary = {
+        "study": cfg.study, "strategy": strat.name, "budget": int(cfg.budget),
+        "evaluations": hist.evaluations, "rejected": hist.infeasible,
+        "diverged_points": int((df["diverged"] > 0).sum()), "wall_seconds": wall,
+        "evaluations_per_second": hist.evaluations / wall if wall else None,
+        "best": {k: _json(v) for k, v in best.items()},
+        "pareto": [{k: _json(v) for k, v in r.items()} for _, r in pareto.iterrows()],
+        "heldout": [{k: _json(v) for k, v in r.items()} for _, r in rep.iterrows()],
+        "train_scenarios": sorted({f"{n}:{f}:{s}" for n, f, s in built.train_labels}),
+        "heldout_scenarios": sorted({f"{n}:{f}:{s}" for n, f, s in built.heldout_labels}),
+        "config": OmegaConf.to_container(cfg, resolve=True),
+    }
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_json) + "\n")
+    if cfg.plots:
+        from swarm_jax.search import plots
+
+        hb = rep[(rep["set"] == "train") & (rep["point"] == "base")].iloc[0]
+        ref = {"label": "base gains " + ", ".join(f"{n.split('.', 1)[1]}={base_x[0, j]:g}"
+                                                 for j, n in enumerate(problem.names)),
+               "escape_rate": hb["escape_rate"], "formation_error": hb["formation_error"]}
+        title = f"{cfg.study}: {strat.name}, {hist.evaluations} evaluations (training scenarios)"
+        plots.plot_pareto(df, front, ref, title).savefig(out_dir / "pareto.png",
+                                                          bbox_inches="tight")
+        plots.plot_convergence(conv, title).savefig(out_dir / "convergence.png",
+                                                    bbox_inches="tight")
+    return summary
+
+
+def _print(summary: dict, out_dir: Path) -> None:
+    b = summary["best"]
+    print(f"\n{summary['study']} / {summary['strategy']}: {summary['evaluations']} evaluations "
+          f"({summary['rejected']} infeasible rejected, {summary['diverged_points']} diverged) "
+          f"in {summary['wall_seconds']:.1f} s")
+    names = [k for k in b if k.startswith("gains.")]
+    print("best (training): " + ", ".join(f"{k}={b[k]:.4g}" for k in names)
+          + f"  objective={b['objective']:.4g} escape={b['escape_rate']:.3g} "
+          f"formation_error={b['formation_error']}")
+    print("held-out and paper cases:")
+    for r in summary["heldout"]:
+        if r["point"] in ("best", "base"):
+            print(f"  {r['set']:<14} {r['point']:<6} escape={r['escape_rate']:.3g} "
+                  f"formation_error={r['formation_error']} objective={r['objective']}")
+    print(f"outputs in {out_dir}; best gains: {out_dir / 'gains' / 'best.yaml'}")
+
+
+@hydra.main(config_path=str(C.CONFIG_DIR), config_name="swarm_search", version_base="1.3")
+@refuse_bad_config
+def main(cfg: DictConfig) -> float:
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    summary = run(cfg, out_dir)
+    _print(summary, out_dir)
+    return float(summary["best"]["objective"])
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,52 @@
+"""Figures of a search: the Pareto front and the convergence curves (kept out of the numerics)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+
+def plot_pareto(df: pd.DataFrame, front: np.ndarray, reference: dict | None = None,
+                title: str = ""):
+    """Escape rate against formation error of every evaluated point, the front highlighted.
+
+    ``df``: one row per point with ``escape_rate``, ``formation_error``; ``front``: bool mask;
+    ``reference``: optional ``{"label", "escape_rate", "formation_error"}`` (e.g. the paper's
+    gains) drawn as a star.
+    """
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    ok = np.isfinite(df["formation_error"].to_numpy(float))
+    ax.scatter(df["formation_error"][ok], df["escape_rate"][ok], s=10, c="0.7",
+               label=f"evaluated ({int(ok.sum())})")
+    f = df[front].sort_values("formation_error")
+    ax.plot(f["formation_error"], f["escape_rate"], "o-", c="C3", ms=5,
+            label=f"Pareto front ({len(f)})")
+    if reference is not None and np.isfinite(reference.get("formation_error", np.nan)):
+        ax.scatter([reference["formation_error"]], [reference["escape_rate"]], marker="*",
+                   s=180, c="C0", zorder=5, label=reference.get("label", "reference"))
+    ax.set_xlabel("formation error (RMS of d_ij - r0, mean over scenarios)")
+    ax.set_ylabel("escape rate (reached, no collision)")
+    ax.set_ylim(-0.03, 1.03)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(title, fontsize=9)
+    return fig
+
+
+def plot_convergence(conv: pd.DataFrame, title: str = ""):
+    """Best objective so far against evaluations, one line per ``strategy``."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for name, g in conv.groupby("strategy", sort=False):
+        y = g["best_objective"].to_numpy(float)
+        ax.step(g["evaluations"], np.where(np.isfinite(y), y, np.nan), where="post", label=name)
+    ax.set_xlabel("evaluations (points x all training scenarios)")
+    ax.set_ylabel("best scalarised objective so far (lower is better)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=9)
+    return fig

@@ -1,0 +1,194 @@
+"""Search: objectives, Pareto front, strategies on a tiny problem, refusals, the CLI outputs."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+from swarm_jax import scenarios as S
+from swarm_jax.config import CONFIG_DIR
+from swarm_jax.params import DEFAULT_MODEL, Params, SimOptions, replace_flat
+from swarm_jax.rollout import simulate
+from swarm_jax.search.objectives import Weights, pareto_front, point_objectives, rank
+from swarm_jax.search.problem import (
+    Problem,
+    SearchError,
+    make_population_evaluator,
+)
+from swarm_jax.search.strategies import Strategy, run_search
+from swarm_jax.space import Axis
+
+SIM = SimOptions(n_steps=100, metric_every=10)
+C1C2 = (Axis("gains.c1", -0.95, 3.8), Axis("gains.c2", 0.05, 4.8))
+
+
+@pytest.fixture(scope="module")
+def problem():
+    # the link gains change the formation error within 100 steps, c1 bounds make c1 < c2 bite
+    axes = (Axis("gains.k_2j", 0.1, 10.0, log=True), Axis("gains.c1", -0.95, 3.8))
+    base = replace_flat(Params(), **{"gains.c2": 1.8})
+    return Problem(axes=axes, base=base, scenarios=S.make_batch(S.ScenarioSpec(), 11, 2),
+                   model=DEFAULT_MODEL, sim=SIM)
+
+
+def _metrics(reached, collisions, nonfinite, fe, ttt):
+    a = lambda x: np.asarray(x, float)  # noqa: E731
+    return {"reached": a(reached), "collisions": a(collisions), "nonfinite": a(nonfinite),
+            "formation_error": a(fe), "time_to_target": a(ttt)}
+
+
+def test_objectives_by_hand_and_diverged_ranked_last():
+    m = _metrics(reached=[[1, 1, 0, 1], [1, 1, 1, 1], [1, 1, 1, 1]],
+                 collisions=[[0, 2, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]],
+                 nonfinite=[[0, 0, 0, 0], [0, 0, 0, 0], [0, 1, 0, 0]],
+                 fe=[[1.0, 3.0, np.nan, 2.0], [4.0, 4.0, 4.0, 4.0], [1.0, np.nan, 1.0, 1.0]],
+                 ttt=[[100, 200, np.nan, 300], [40, 40, 40, 40], [10, 10, 10, 10]])
+    o = point_objectives(m, Weights())
+    np.testing.assert_allclose(o["escape_rate"], [0.5, 1.0, 0.75])
+    np.testing.assert_allclose(o["formation_error"], [2.0, 4.0, 1.0])
+    np.testing.assert_allclose(o["time_to_target"], [200.0, 40.0, 10.0])
+    np.testing.assert_allclose(o["collision_rate"], [0.25, 0.0, 0.0])
+    np.testing.assert_array_equal(o["diverged"], [0, 0, 1])
+    # J = (1 - escape) + 0.5 fe/20 + 0.1 t/400 + 0.5 collision_rate
+    np.testing.assert_allclose(o["objective"][:2], [0.5 + 0.05 + 0.05 + 0.125,
+                                                    0.0 + 0.1 + 0.01], rtol=1e-12)
+    assert np.isinf(o["objective"][2])
+    assert list(rank(o["objective"])) == [1, 0, 2]
+    assert list(rank([np.nan, 1.0, np.inf, 0.5])) == [3, 1, 0, 2]
+
+
+def test_pareto_front():
+    esc = np.array([1.0, 0.9, 0.9, 0.5, 1.0, 0.2, 1.0])
+    fe = np.array([3.0, 1.0, 2.0, 0.5, 3.0, 0.1, np.nan])
+    valid = np.array([True, True, True, True, True, False, True])
+    front = pareto_front(esc, fe, valid)
+    # 2 is dominated by 1; 5 is not valid; 6 has no formation error; 0 and 4 tie (both kept)
+    np.testing.assert_array_equal(front, [True, True, False, True, True, False, False])
+    assert not pareto_front(esc, fe, np.zeros(7, bool)).any()
+
+
+def test_population_in_one_call_equals_single_rollouts(problem):
+    x = np.array([[1.2, 0.7], [0.3, -0.5], [5.0, 2.5]])  # the last breaks c1 < c2 = 1.8
+    obj = make_population_evaluator(problem, 4)(x)
+    np.testing.assert_array_equal(obj["feasible"], [True, True, False])
+    assert np.isinf(obj["objective"][2]) and np.isnan(obj["escape_rate"][2])
+    for i in range(2):
+        p = replace_flat(problem.base, **{"gains.k_2j": x[i, 0], "gains.c1": x[i, 1]})
+        m, _ = simulate(p, problem.scenarios, problem.model, problem.sim)
+        fe = np.asarray(m.formation_error)
+        assert obj["formation_error"][i] == pytest.approx(np.nanmean(fe), rel=1e-5)
+        assert obj["escape_rate"][i] == pytest.approx(
+            np.mean(np.asarray(m.reached) & (np.asarray(m.collisions) == 0)))
+
+
+@pytest.mark.parametrize("strategy, budget", [
+    (Strategy("grid", grid_num=3), 20),
+    (Strategy("random", population=8), 20),
+    (Strategy("sobol", population=8), 16),
+    (Strategy("es", population=8, sigma=0.3), 24),
+    (Strategy("optax", population=4, learning_rate=0.1), 12),
+    (Strategy("es_grad", population=1, directions=4, sigma=0.1), 24),
+])
+def test_strategies_spend_budget_on_feasible_points(problem, strategy, budget):
+    hist = run_search(problem, strategy, budget)
+    df = hist.frame()
+    assert strategy.min_budget(2) <= hist.evaluations <= budget
+    feas = df[df["feasible"]]
+    assert len(feas) == hist.evaluations
+    assert (feas["gains.c1"] < 1.8).all()  # c1 < c2 held for every simulated point
+    assert feas["gains.k_2j"].between(0.1, 10.0).all()
+    assert feas["gains.c1"].between(-0.95, 3.8).all()
+    assert np.isfinite(feas["objective"]).all()
+    conv = hist.convergence()["best_objective"].to_numpy()
+    assert (np.diff(conv) <= 0).all() and conv[-1] == pytest.approx(feas["objective"].min())
+    if strategy.name in ("grid", "es", "optax", "es_grad"):
+        assert df["round"].nunique() >= 2  # it iterated
+    if strategy.name == "grid":
+        assert hist.infeasible > 0  # the grid's c1 >= c2 corner was rejected, not simulated
+
+
+def test_refusals_before_compute(problem):
+    with pytest.raises(SearchError, match="budget=8 is below the minimum of strategy 'grid'"):
+        run_search(problem, Strategy("grid", grid_num=3), 8)
+    bad = Problem(axes=(Axis("gains.c1", 2.0, 3.0), Axis("gains.c2", 0.1, 1.5)),
+                  base=Params(), scenarios=problem.scenarios, model=DEFAULT_MODEL, sim=SIM)
+    with pytest.raises(SearchError, match="infeasible bounds"):
+        run_search(bad, Strategy("sobol", population=4), 8)
+    with pytest.raises(SearchError, match=r"search.population=4096 x 2 training scenarios"):
+        run_search(problem, Strategy("sobol", population=4096), 4096, memory_limit_bytes=1 << 20)
+    with pytest.raises(SearchError, match="search.name must be one of"):
+        run_search(problem, Strategy("cmaes"), 64)
+
+
+def _compose(name, overrides):
+    GlobalHydra.instance().clear()
+    from swarm_jax.search.config import register_search_configs
+
+    register_search_configs()
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(name, overrides=overrides)
+
+
+TINY = ["sim.n_steps=100", "'train=[{name: tr, family: u_trap, count: 2, seed: 11}]'",
+        "'heldout=[{name: ho, family: u_trap, count: 2, seed: 12}]'"]
+
+
+def test_heldout_must_differ_from_train():
+    from swarm_jax.search.config import build
+
+    cfg = _compose("swarm_search", [o.strip("'") for o in TINY[:2]]
+                   + ["heldout=[{name: ho, family: u_trap, count: 3, seed: 11}]"])
+    with pytest.raises(SearchError, match="also in train"):
+        build(cfg)
+    for name in ("swarm_search", "search_trial"):  # every strategy file and the trial compose
+        cfg = _compose(name, [])
+        assert cfg.space.axes[0].name == "gains.c1"
+    for s in ("grid", "random", "sobol", "es", "optax", "es_grad"):
+        assert _compose("swarm_search", [f"search={s}"]).search.name == s
+
+
+def test_swarm_search_end_to_end_and_best_gains_load(tmp_path):
+    from swarm_jax.cli.search import run
+
+    cfg = _compose("swarm_search", [o.strip("'") for o in TINY]
+                   + ["budget=8", "search.population=4", "front_top=2"])
+    summary = run(cfg, tmp_path)
+    for f in ("pareto.csv", "pareto.parquet", "pareto.png", "convergence.png", "heldout.csv",
+              "evaluations.parquet", "summary.json", "gains/best.yaml"):
+        assert (tmp_path / f).stat().st_size > 0, f
+    assert summary["evaluations"] == 8
+    assert {r["set"] for r in summary["heldout"]} == {"heldout", "paper_u_trap", "train"}
+    sim_cfg = _compose("sim", [f"hydra.searchpath=[file://{tmp_path}]", "gains=best"])
+    assert sim_cfg.gains.c1 == pytest.approx(summary["best"]["gains.c1"])
+    assert sim_cfg.gains.name == "best"
+
+
+def test_swarm_search_cli_refuses_with_one_line(tmp_path):
+    cmd = [sys.executable, "-m", "swarm_jax.cli.search", f"hydra.run.dir={tmp_path}",
+           "search=grid", "budget=3"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines()[-1].startswith("error: budget=3 is below the minimum")
+    assert not (tmp_path / "summary.json").exists()
+
+
+def test_trial_mode_scores_like_the_search(problem):
+    """``swarm-sim --config-name=search_trial`` returns the same objective as the search's
+    evaluator for the same point, and a fixed penalty for an infeasible one."""
+    from swarm_jax.search.config import _TRIAL_CACHE, evaluate_trial
+
+    over = [o.strip("'") for o in TINY[:2]]
+    cfg = _compose("search_trial", over + ["gains.c1=0.4", "gains.c2=2.2"])
+    got = evaluate_trial(cfg)
+    (trial_problem, _), = _TRIAL_CACHE.values()
+    p = replace_flat(trial_problem.base, **{"gains.c1": 0.4, "gains.c2": 2.2})
+    m, _ = simulate(p, trial_problem.scenarios, trial_problem.model, trial_problem.sim)
+    want = point_objectives({k: np.asarray(getattr(m, k))[None] for k in
+                             ("reached", "collisions", "nonfinite", "formation_error",
+                              "time_to_target")})
+    assert got["objective"] == pytest.approx(float(want["objective"][0]), rel=1e-5)
+    bad = evaluate_trial(_compose("search_trial", over + ["gains.c1=3.0", "gains.c2=2.0"]))
+    assert bad == {"feasible": False, "objective": 10.0}

@@ -81,13 +81,26 @@ METRIC_LABELS: dict[str, str] = {
 }
 
 
+#: Units of the gains implied by the force laws (L: length unit; the forces are L/s^2).
+UNITS: dict[str, str] = {
+    "gains.k_tp": "L/s$^2$", "gains.k_tv": "1/s", "gains.r_tau": "L", "gains.k_op": "L$^4$/s$^2$",
+    "gains.k_od": "1/s$^2$", "gains.r_beta": "L", "gains.k_ov": "1/s", "gains.c1": "dimensionless",
+    "gains.c2": "dimensionless", "gains.k_1j": "L$^2$/s", "gains.k_2j": "1/s$^2$",
+    "gains.k_jv": "1/s", "gains.r0": "L", "gains.r1": "L", "gains.r_alpha": "L",
+}
+EQUATIONS: dict[str, str] = {
+    "gains.k_tp": "10", "gains.k_tv": "9", "gains.r_tau": "10", "gains.k_op": "14",
+    "gains.k_od": "14", "gains.r_beta": "12", "gains.k_ov": "11", "gains.c1": "20",
+    "gains.c2": "20", "gains.k_1j": "24", "gains.k_2j": "24", "gains.k_jv": "21",
+    "gains.r0": "24", "gains.r1": "25", "gains.r_alpha": "2",
+}
+
+
 def axis_label(name: str) -> str:
-    """Axis label of a parameter: its symbol and unit (or equation)."""
-    label = P._axis_label(name)
-    if label == name and name in SYMBOLS:
-        unit = "length unit" if name.split(".")[1].startswith("r") else "gain"
-        return f"{SYMBOLS[name]} ({unit})"
-    return label
+    """Axis label of a parameter: symbol, equation and unit (L = the paper's length unit)."""
+    if name in SYMBOLS:
+        return f"{SYMBOLS[name]} (eq. {EQUATIONS[name]}; {UNITS[name]})"
+    return P._axis_label(name)
 
 
 def _outlined(**kw) -> dict:
@@ -258,6 +271,8 @@ def plot_map(summary: pd.DataFrame, x: str, y: str, metric: str, ax, annotate: b
     """:func:`swarm_jax.plots.plot_metric_map` with its colour bar, the paper's point for
     any pair of axes, and (on small grids) the value written in each cell."""
     m = P.plot_metric_map(summary, x, y, metric, ax, mark_paper=False, **kw)
+    ax.set_xlabel(axis_label(x))
+    ax.set_ylabel(axis_label(y))
     ax.figure.colorbar(m, ax=ax, label=METRIC_LABELS.get(metric, metric))
     table = summary.groupby([y, x])[metric].mean()
     if annotate and len(table) <= 100:
@@ -271,7 +286,8 @@ def plot_map(summary: pd.DataFrame, x: str, y: str, metric: str, ax, annotate: b
                    label=f"paper ({x.split('.')[-1]} = {TABLE_I[x]:g}, "
                          f"{y.split('.')[-1]} = {TABLE_I[y]:g})"
                          + ("" if on_grid else ", not a grid point"))
-        ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", fontsize=8, framealpha=0.9, markerscale=0.45)
     if title:
         ax.set_title(title, fontsize=10)
     return m
@@ -647,12 +663,12 @@ def plot_fig5(g: Gains | None = None, model: ModelOptions = DEFAULT_MODEL, n: in
     b.axvline(r1, c="0.4", ls="-.", lw=1, label=f"$r_1^\\alpha$ = {r1:g}")
     b.axvline(r0, c="k", ls="--", lw=1, label=f"$r_0^\\alpha$ = {r0:g} (desired)")
     b.axvline(r_alpha, c="0.5", ls=":", lw=1, label=f"$r^\\alpha$ = {r_alpha:g} (no link beyond)")
-    b.set_yscale("symlog", linthresh=10)
+    b.set_yscale("symlog", linthresh=2)
     b.set_ylim(-3000, 3000)
     b.set_xlim(0, dd.max())
     b.set_xlabel("distance $d_i^j$ between robots i and j (length unit)")
-    b.set_ylabel(f"amplitude of $F_i^j$ along $n_i^j$ ({FORCE_UNIT}, symlog)\n"
-                 "> 0 repulsive, < 0 attractive")
+    b.set_ylabel(f"amplitude of $F_i^j$ along $n_i^j$ ({FORCE_UNIT};\nsymlog, linear within "
+                 "$\\pm$2) > 0 repulsive, < 0 attractive")
     b.set_title("(b) amplitude under each reading of $k_d$ (dots: zeros of the force)",
                 fontsize=10)
     b.grid(alpha=0.3)
@@ -743,16 +759,16 @@ def plot_paper_case(runs: Mapping[tuple[str, str], PaperRun], case: str,
     params = Params() if params is None else params
     g = params.gains
     names = [n for c, n in runs if c == case]
-    fig, grid = plt.subplots(2, len(names), figsize=(6.5 * len(names), 11.5), dpi=100,
-                             gridspec_kw={"height_ratios": [1.6, 1]}, squeeze=False)
+    fig, grid = plt.subplots(2, len(names), figsize=(6.5 * len(names), 10), dpi=100,
+                             gridspec_kw={"height_ratios": [1.3, 1]}, squeeze=False)
     for j, name in enumerate(names):
         run = runs[(case, name)]
         P.plot_trajectory(run.scenario, run.trajectory, float(g.r_beta), float(g.r_alpha),
                           title=f"{name}: {_reading_tag(run.model)}", ax=grid[0, j],
                           metrics=run.metrics)
-        _frame_scene(grid[0, j], run)
         P.plot_distances(run.scenario, run.trajectory, float(g.r0), float(g.r_alpha),
                          ax=grid[1, j], title=f"{name}: distances between robots (cf. Fig. 7)")
+    _frame_scenes(grid[0], [runs[(case, n)] for n in names])
     fig.suptitle(PAPER_CASE_TITLES.get(case, case), fontsize=12)
     fig.tight_layout()
     return fig
@@ -777,22 +793,35 @@ def compare_to_paper(runs: Mapping[tuple[str, str], PaperRun]) -> list[str]:
     return lines
 
 
-def _frame_scene(ax, run: PaperRun, margin: float = 40.0) -> None:
-    """Keep the obstacles and the target in view: a swarm that flies off far (a diverging
-    reading) would otherwise shrink the scene to a dot; say so on the axes instead."""
-    scn, tr = run.scenario, run.trajectory
-    mask = np.asarray(scn.obstacle_mask, bool)
-    xs = np.r_[np.asarray(scn.obstacle_x)[mask], np.asarray(scn.robot_x), float(scn.target_x)]
-    ys = np.r_[np.asarray(scn.obstacle_y)[mask], np.asarray(scn.robot_y), float(scn.target_y)]
-    box = (xs.min() - margin, xs.max() + margin, ys.min() - margin, ys.max() + margin)
-    px, py = np.asarray(tr.px), np.asarray(tr.py)
-    far = max(px.max() - box[1], box[0] - px.min(), py.max() - box[3], box[2] - py.min())
-    if far > 2 * margin:
-        ax.set_xlim(box[0], box[1])
-        ax.set_ylim(box[2], box[3])
-        ax.text(0.5, 0.02, f"robots leave this view: up to {np.hypot(px, py).max():.3g} "
-                "length units from the origin", transform=ax.transAxes, ha="center",
-                fontsize=9, color="tab:red", bbox={"fc": "w", "ec": "tab:red"})
+def _frame_scenes(axes, runs: Sequence[PaperRun], margin: float = 30.0) -> None:
+    """The same view on every panel: the scene (obstacles, starts, target) and the paths.
+    A swarm that flies far off (a diverging reading) would shrink the scene to a dot: its
+    panel keeps the scene's view and says in its title how far the robots went."""
+    boxes, far = [], []
+    for run in runs:
+        scn, tr = run.scenario, run.trajectory
+        mask = np.asarray(scn.obstacle_mask, bool)
+        xs = np.r_[np.asarray(scn.obstacle_x)[mask], np.asarray(scn.robot_x), float(scn.target_x)]
+        ys = np.r_[np.asarray(scn.obstacle_y)[mask], np.asarray(scn.robot_y), float(scn.target_y)]
+        px, py = np.asarray(tr.px), np.asarray(tr.py)
+        scene = np.array([xs.min(), xs.max(), ys.min(), ys.max()])
+        path = np.array([px.min(), px.max(), py.min(), py.max()])
+        out = max(scene[0] - path[0], path[1] - scene[1], scene[2] - path[2], path[3] - scene[3])
+        far.append(out > 3 * margin)
+        if not far[-1]:
+            scene = np.r_[min(scene[0], path[0]), max(scene[1], path[1]),
+                          min(scene[2], path[2]), max(scene[3], path[3])]
+        boxes.append(scene)
+    b = np.array(boxes)
+    lim = (b[:, 0].min() - margin, b[:, 1].max() + margin, b[:, 2].min() - margin,
+           b[:, 3].max() + margin)
+    for ax, run, is_far in zip(axes, runs, far, strict=True):
+        ax.set_xlim(lim[0], lim[1])
+        ax.set_ylim(lim[2], lim[3])
+        if is_far:
+            reach = np.hypot(np.asarray(run.trajectory.px), np.asarray(run.trajectory.py)).max()
+            ax.set_title(ax.get_title() + f"\n(robots leave this view: up to {reach:.3g} length "
+                         "units from the origin)", fontsize=9, color="tab:red")
 
 
 def _reading_tag(model: ModelOptions) -> str:

@@ -30,6 +30,6 @@ hydra:
     dir: outputs/sweep/${sweep.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: multirun/sweep/${sweep.name}/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: shard_${shard.index}_of_${shard.count}
+    subdir: job${hydra.job.num}_shard${shard.index}of${shard.count}
   job:
     chdir: false

@@ -19,8 +19,8 @@ Distances, contacts and path are checked every step; the others are sampled ever
   contact, after a step with none).
 * ``min_obstacle_clearance``: min of ``d - robot_radius - obstacle_radius`` (inf if no obstacle).
 * ``path_length``: mean over active robots of the distance travelled.
-* ``stalled``: the swarm's centroid moved slower than ``stall_speed`` for ``stall_time`` in a
-  row while not at the target.
+* ``stalled``: every robot moved slower than ``stall_speed`` for ``stall_time`` in a row while
+  not at the target (a swarm flying apart has a still centroid, so robots are checked, not it).
 * ``final_distance``: centroid distance to the target at the end (a smooth objective).
 * ``nonfinite``: the state stopped being finite; the variant is frozen at its last finite state.
 """
@@ -160,7 +160,6 @@ def update_slow(ms: MetricState, k: Kinematics, w: World, t, p: Params,
     span = every * p.sim.dt
     rmask = w.rmask
     n = k.px.shape[0]
-    n_active = jnp.maximum(rmask.sum(0), 1)
     dtx, dty = k.px - w.tx, k.py - w.ty
     at_goal = jnp.all((dtx * dtx + dty * dty <= mp.goal_radius**2) | ~rmask, axis=0)
     t_reach = jnp.where(at_goal & jnp.isinf(ms.t_reach), t, ms.t_reach)
@@ -177,10 +176,8 @@ def update_slow(ms: MetricState, k: Kinematics, w: World, t, p: Params,
     ref_link = jnp.where(take_ref, link, ms.ref_link)
     ref_set = ms.ref_set | take_ref
     sd2 = jnp.where(ref_link, (pair_d - ref_d) ** 2, 0.0).sum((0, 1))
-    # stalling: the centroid hardly moves, away from the target
-    cvx = jnp.where(rmask, k.vx, 0.0).sum(0) / n_active
-    cvy = jnp.where(rmask, k.vy, 0.0).sum(0) / n_active
-    slow = (cvx * cvx + cvy * cvy < mp.stall_speed**2) & ~at_goal
+    # stalling: every robot hardly moves, away from the target
+    slow = jnp.all((k.vx * k.vx + k.vy * k.vy < mp.stall_speed**2) | ~rmask, axis=0) & ~at_goal
     stall_run = jnp.where(slow, ms.stall_run + span, 0.0)
     return ms._replace(
         t_reach=t_reach, formed_t=formed_t, ref_set=ref_set, ref_d=ref_d, ref_link=ref_link,

@@ -68,9 +68,10 @@ class Axis:
     def grid_values(self) -> np.ndarray:
         if self.values is not None:
             return np.asarray(self.values, float)
+        # rounded so that a grid through 0 holds 0.0, not -1.1e-16, in tables and plots
         if self.log:
-            return np.geomspace(self.low, self.high, self.num)
-        return np.linspace(self.low, self.high, self.num)
+            return np.round(np.geomspace(self.low, self.high, self.num), 12)
+        return np.round(np.linspace(self.low, self.high, self.num), 12)
 
     def scale(self, u: np.ndarray) -> np.ndarray:
         """Map unit-interval samples to the axis."""

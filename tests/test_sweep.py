@@ -130,9 +130,13 @@ def test_bad_study_refused_before_compute(tmp_path, override, message):
 def test_unwritable_output_directory_is_refused(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
+    # the engine's own check (used by API callers) names the directory and the reason
+    with pytest.raises(StudyError, match="is not writable: .*Not a directory"):
+        _run(blocker / "sub", 16)
+    # from the CLI, Hydra already fails creating its run directory there, before any compute
     r = _cli(*TINY, f"hydra.run.dir={blocker / 'sub'}")
     assert r.returncode != 0
-    assert "file" in r.stderr
+    assert "Not a directory" in r.stdout + r.stderr
 
 
 def test_submitit_local_shards_and_merge(tmp_path):

@@ -147,15 +147,15 @@ def marginal_effects(df: pd.DataFrame, metrics: Sequence[str] = ("success", "for
 
 
 def plot_marginal_effects(me: pd.DataFrame, title: str = ""):
-    """One panel per (metric, axis): the mean over scenarios, the 10-90 % band across
-    scenarios and their min-max, with the Table I value marked."""
+    """One panel per (axis, metric), a row per swept axis: the mean over scenarios, the
+    10-90 % band across scenarios and their min-max, with the Table I value marked."""
     metrics = list(dict.fromkeys(me["metric"]))
     axes = list(dict.fromkeys(me["axis"]))
-    fig, grid = plt.subplots(len(metrics), len(axes), figsize=(6 * len(axes) + 1,
-                             3.8 * len(metrics)), dpi=100, squeeze=False)
+    fig, grid = plt.subplots(len(axes), len(metrics), figsize=(6.5 * len(metrics) + 0.5,
+                             3.6 * len(axes) + 0.6), dpi=100, squeeze=False)
     readings = list(dict.fromkeys(me["reading"]))
-    for i, metric in enumerate(metrics):
-        for j, axis in enumerate(axes):
+    for j, metric in enumerate(metrics):
+        for i, axis in enumerate(axes):
             ax = grid[i, j]
             for k, reading in enumerate(readings):
                 part = me[(me.metric == metric) & (me.axis == axis) & (me.reading == reading)]
@@ -176,11 +176,15 @@ def plot_marginal_effects(me: pd.DataFrame, title: str = ""):
             if metric == "success":
                 ax.set_ylim(-0.05, 1.05)
             ax.grid(alpha=0.3)
-            if i == 0 and j == 0:
-                ax.legend(fontsize=8, loc="best")
+    # one legend for every panel, above them, so that it hides no curve
+    handles, labels = grid[0, 0].get_legend_handles_labels()
+    height = fig.get_size_inches()[1]
+    rows = -(-len(labels) // 4)
+    fig.legend(handles, labels, loc="upper center", ncol=min(4, len(labels)), fontsize=9,
+               bbox_to_anchor=(0.5, 1 - 0.4 / height))
     if title:
-        fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
+        fig.suptitle(title, fontsize=11, y=1 - 0.08 / height, va="top")
+    fig.tight_layout(rect=(0, 0, 1, 1 - (0.5 + 0.22 * rows) / height))
     return fig
 
 
@@ -225,8 +229,10 @@ def plot_pareto(summary: pd.DataFrame, ax=None, maximize: str = "escape_rate",
     ax.step(front[minimize], front[maximize], where="post", c="k", lw=1.5, zorder=3)
     ax.scatter(front[minimize], front[maximize], s=90, facecolors="none", edgecolors="k",
                lw=1.5, zorder=4, label=f"Pareto front ({len(front)} points)")
+    several = summary["reading"].nunique() > 1
     for _, row in front.iterrows():
-        ax.annotate(_point_label(row, axes), (row[minimize], row[maximize]),
+        label = (f"{row['reading']}: " if several else "") + _point_label(row, axes)
+        ax.annotate(label, (row[minimize], row[maximize]),
                     xytext=(6, -12), textcoords="offset points", fontsize=8)
     paper = _paper_rows(ok, axes)
     if len(paper):

@@ -71,7 +71,10 @@ def plot_trajectory(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: flo
                 label=f"robot {i + 1}")
         ax.scatter([_np(scn.robot_x)[rmask][i]], [_np(scn.robot_y)[rmask][i]], c=[c], marker="o",
                    s=30, edgecolors="k", zorder=4)
-    snaps = np.linspace(0, len(t) - 1, n_snapshots).round().astype(int)
+    t_end = t[-1]
+    if metrics and metrics.get("reached") and np.isfinite(metrics.get("time_to_target", np.nan)):
+        t_end = metrics["time_to_target"]  # after arrival the snapshots would pile up
+    snaps = np.unique(np.searchsorted(t, np.linspace(t[0], t_end, n_snapshots)).clip(0, len(t) - 1))
     for s in snaps:
         ax.add_collection(LineCollection(_links(px[s], py[s], r_alpha), colors="0.2", lw=1.0))
         ax.scatter(px[s], py[s], c=[ROBOT_COLOURS[i % 10] for i in range(px.shape[1])], s=25,

@@ -638,7 +638,7 @@ def plot_fig5(g: Gains | None = None, model: ModelOptions = DEFAULT_MODEL, n: in
     q = a.quiver(X, Y, u, v, np.clip(signed, -top, top), cmap="coolwarm", norm=norm,
                  scale=30, width=0.004)
     fig.colorbar(q, ax=a, label=f"radial component of $F_i^j$ ({FORCE_UNIT});\n"
-                 "red: repulsive, blue: attractive (clipped)")
+                 "red: repulsive, blue: attractive (clipped)", fraction=0.046, pad=0.03)
     a.scatter([0], [0], marker="o", s=120, c="k", zorder=5, label="neighbour robot j")
     _circle(a, (0, 0), r0, f"$r_0^\\alpha$ = {r0:g} (desired distance)", c="k")
     _circle(a, (0, 0), r_alpha, f"$r^\\alpha$ = {r_alpha:g} (links end)", c="0.5", ls=":")
@@ -669,12 +669,13 @@ def plot_fig5(g: Gains | None = None, model: ModelOptions = DEFAULT_MODEL, n: in
     b.axvline(r1, c="0.4", ls="-.", lw=1, label=f"$r_1^\\alpha$ = {r1:g}")
     b.axvline(r0, c="k", ls="--", lw=1, label=f"$r_0^\\alpha$ = {r0:g} (desired)")
     b.axvline(r_alpha, c="0.5", ls=":", lw=1, label=f"$r^\\alpha$ = {r_alpha:g} (no link beyond)")
-    b.set_yscale("symlog", linthresh=2)
-    b.set_ylim(-3000, 3000)
+    b.set_ylim(-45, 45)  # linear, so that signs, zeros and slopes read at a glance
+    b.text(0.99, 0.98, "clipped: every reading rises towards $\\pm 10^3$ as d $\\to$ 0",
+           transform=b.transAxes, ha="right", va="top", fontsize=8, color="0.3")
     b.set_xlim(0, dd.max())
     b.set_xlabel("distance $d_i^j$ between robots i and j (length unit)")
-    b.set_ylabel(f"amplitude of $F_i^j$ along $n_i^j$ ({FORCE_UNIT};\nsymlog, linear within "
-                 "$\\pm$2) > 0 repulsive, < 0 attractive")
+    b.set_ylabel(f"amplitude of $F_i^j$ along $n_i^j$ ({FORCE_UNIT})\n"
+                 "> 0 repulsive, < 0 attractive")
     b.set_title("(b) amplitude under each reading of $k_d$ (dots: zeros of the force)",
                 fontsize=10)
     b.grid(alpha=0.3)

@@ -21,6 +21,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from swarm_jax import scenarios as S
 from swarm_jax.errors import SwarmJaxError
 from swarm_jax.params import (
+    DEFAULT_MODEL,
     Gains,
     MetricParams,
     ModelOptions,
@@ -38,29 +39,23 @@ class ConfigError(SwarmJaxError):
     """An invalid configuration value; the message names the key and the rule."""
 
 
-@dataclass
-class ModelConfig:
-    """The readings of NOTES.md (see :class:`swarm_jax.params.ModelOptions`)."""
+def _schema(name: str, source, defaults, label: str):
+    """A config dataclass mirroring the fields of ``source`` (a params or options dataclass)
+    with the values of ``defaults``, plus a ``name``; one definition of every default.
 
-    name: str = "default"
-    obstacle_sum: str = "sum"
-    obstacle_damping_sign: int = 1
-    rotation: bool = True
-    rotation_gain_force: str = "sum_sensed"
-    rotation_gain_norm: str = "sum_of_norms"
-    link_kd: str = "zero_at_r0"
-    link_kd_sign: str = "force"
-
-
-def _dc_schema(cls, name: str):
-    """A config dataclass with the float fields of a params dataclass and its defaults."""
-    fs = [(f.name, float, field(default=f.default)) for f in dataclasses.fields(cls)]
-    fs.append(("name", str, field(default="paper")))
+    Literal-typed options become ``str`` (OmegaConf has no Literal); their values are checked
+    when the options are built, with the key named."""
+    kinds = {"bool": bool, "int": int, "float": float}
+    fs = [(f.name, kinds.get(str(f.type), str), field(default=getattr(defaults, f.name)))
+          for f in dataclasses.fields(source)]
+    fs.append(("name", str, field(default=label)))
     return dataclasses.make_dataclass(name, fs)
 
 
-GainsConfig = _dc_schema(Gains, "GainsConfig")
-MetricConfig = _dc_schema(MetricParams, "MetricConfig")
+#: The readings of NOTES.md (:class:`swarm_jax.params.ModelOptions`), defaults of the preset.
+ModelConfig = _schema("ModelConfig", ModelOptions, DEFAULT_MODEL, "default")
+GainsConfig = _schema("GainsConfig", Gains, Gains(), "paper")
+MetricConfig = _schema("MetricConfig", MetricParams, MetricParams(), "default")
 
 
 @dataclass
@@ -113,7 +108,7 @@ class ScenarioConfig:
 class SimAppConfig:
     """``swarm-sim``: one scenario, metrics, figures."""
 
-    model: ModelConfig = field(default_factory=ModelConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)  # type: ignore[valid-type]
     gains: GainsConfig = field(default_factory=GainsConfig)  # type: ignore[valid-type]
     metric: MetricConfig = field(default_factory=MetricConfig)  # type: ignore[valid-type]
     sim: SimConfig = field(default_factory=lambda: SimConfig(record_every=20))
@@ -327,7 +322,7 @@ class ShardConfig:
 
 @dataclass
 class SweepAppConfig:
-    model: ModelConfig = field(default_factory=ModelConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)  # type: ignore[valid-type]
     gains: GainsConfig = field(default_factory=GainsConfig)  # type: ignore[valid-type]
     metric: MetricConfig = field(default_factory=MetricConfig)  # type: ignore[valid-type]
     sim: SimConfig = field(default_factory=SimConfig)

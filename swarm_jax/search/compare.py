@@ -1,0 +1,166 @@
+"""Strategies side by side at equal budgets, with the Hydra Optuna sweeper (TPE) driving
+``swarm-sim`` one trial per job on the same objective and training scenarios.
+
+    python -m swarm_jax.search.compare --study u_trap_c1c2 --budget 128 --out DIR
+
+Writes ``DIR/compare.csv`` and ``DIR/compare.md`` (best training objective, its held-out
+objective and escape rate, wall time, evaluations per second), ``DIR/convergence.png`` (every
+strategy and Optuna on one figure) and ``DIR/optuna/`` (the sweeper's multirun directory).
+Wall times include compilation (Optuna's include starting the process: that is what a user
+waits for). An Optuna trial on an infeasible point (``c1 >= c2``) is charged to its budget and
+scores ``infeasible_value``; the in-graph strategies reject such points without charging them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+from swarm_jax.config import CONFIG_DIR
+from swarm_jax.search import config as SC
+from swarm_jax.search.strategies import STRATEGIES, run_search
+
+
+def _compose(name: str, overrides: list[str]):
+    GlobalHydra.instance().clear()
+    SC.register_search_configs()
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(name, overrides=overrides)
+
+
+def run_optuna(study: str, budget: int, axes, out: Path, extra: list[str], seed: int = 0):
+    """One ``swarm-sim`` multirun with the Optuna sweeper; returns (best value, params, wall,
+    per-trial values in order)."""
+    params = []
+    for a in axes:
+        iv = f"interval({a.low},{a.high})"
+        params.append(f"{a.name}=" + (f"tag(log,{iv})" if a.log else iv))
+    cmd = [sys.executable, "-m", "swarm_jax.cli.sim", "--config-name=search_trial",
+           "--multirun", "hydra/sweeper=optuna", f"hydra.sweeper.n_trials={budget}",
+           "hydra.sweeper.direction=minimize", f"hydra.sweeper.sampler.seed={seed}",
+           f"search_study={study}", f"hydra.sweep.dir={out}", *params, *extra]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise RuntimeError(f"optuna sweep failed:\n{r.stderr[-3000:]}")
+    res = yaml.safe_load((out / "optimization_results.yaml").read_text())
+    trials = sorted((p for p in out.iterdir() if p.is_dir() and p.name.isdigit()),
+                    key=lambda p: int(p.name))
+    values = [json.loads((p / "trial.json").read_text())["value"] for p in trials]
+    return float(res["best_value"]), res["best_params"], wall, values
+
+
+def markdown(df: pd.DataFrame) -> str:
+    """A Markdown table (no extra dependency), floats to 4 significant digits."""
+    def cell(v):
+        return f"{v:.4g}" if isinstance(v, float | np.floating) else str(v)
+
+    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.itertuples(False)]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> pd.DataFrame:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--study", default="u_trap_c1c2")
+    ap.add_argument("--budget", type=int, default=128)
+    ap.add_argument("--out", type=Path, default=Path("outputs/search_compare"))
+    ap.add_argument("--strategies", default=",".join(STRATEGIES) + ",optuna")
+    ap.add_argument("--override", action="append", default=[],
+                    help="extra override for every run, e.g. sim.n_steps=4000")
+    ap.add_argument("--strategy-override", action="append", default=[],
+                    help="NAME:KEY=VALUE for one strategy, e.g. grid:search.grid_num=4")
+    args = ap.parse_args(argv)
+    out = args.out / args.study
+    out.mkdir(parents=True, exist_ok=True)
+    per = {}
+    for item in args.strategy_override:
+        name, _, ov = item.partition(":")
+        per.setdefault(name, []).append(ov)
+    names = [s for s in args.strategies.split(",") if s]
+    base_over = [f"search_study={args.study}", f"budget={args.budget}", *args.override]
+    built = SC.build(_compose("swarm_search", base_over))
+    problem = built.problem
+    rows, conv, bests = [], [], []
+    for name in names:
+        if name == "optuna":
+            continue
+        cfg = _compose("swarm_search", [*base_over, f"search={name}", *per.get(name, [])])
+        strat = SC.strategy(cfg.search)
+        t0 = time.perf_counter()
+        hist = run_search(problem, strat, args.budget, log=print)
+        wall = time.perf_counter() - t0
+        b = hist.best()
+        bests.append(b[list(problem.names)].to_numpy(float))
+        conv.append(hist.convergence())
+        rows.append({"strategy": name, "evaluations": hist.evaluations,
+                     "rejected": hist.infeasible, "best_objective": float(b["objective"]),
+                     "train_escape_rate": float(b["escape_rate"]),
+                     "train_formation_error": float(b["formation_error"]),
+                     **{n: float(b[n]) for n in problem.names}, "wall_seconds": wall,
+                     "evaluations_per_second": hist.evaluations / wall})
+    if "optuna" in names:
+        value, params, wall, values = run_optuna(args.study, args.budget, problem.axes,
+                                                 (out / "optuna").resolve(), args.override)
+        x = np.array([float(params[n]) for n in problem.names])
+        from swarm_jax.search.problem import make_population_evaluator
+
+        tr = make_population_evaluator(problem, 1)(x[None])
+        bests.append(x)
+        best_so_far = np.minimum.accumulate(values)
+        conv.append(pd.DataFrame({"strategy": "optuna", "round": np.arange(len(values)),
+                                  "evaluations": np.arange(1, len(values) + 1),
+                                  "best_objective": best_so_far}))
+        rows.append({"strategy": "optuna (hydra sweeper, TPE)", "evaluations": len(values),
+                     "rejected": int(sum(v >= 10.0 for v in values)), "best_objective": value,
+                     "train_escape_rate": float(tr["escape_rate"][0]),
+                     "train_formation_error": float(tr["formation_error"][0]),
+                     **{n: float(x[j]) for j, n in enumerate(problem.names)},
+                     "wall_seconds": wall, "evaluations_per_second": len(values) / wall})
+    # every strategy's best point, and the base gains, on the held-out scenarios in one call
+    from swarm_jax.search.problem import make_population_evaluator
+
+    held = dataclasses.replace(problem, scenarios=built.heldout)
+    base_x = np.array([float(getattr(problem.base.gains, n.split(".", 1)[1]))
+                       for n in problem.names])
+    xs = np.stack([*bests, base_x])
+    ho = make_population_evaluator(held, len(xs))(xs)
+    for i, r in enumerate(rows):
+        r["heldout_objective"] = float(ho["objective"][i])
+        r["heldout_escape_rate"] = float(ho["escape_rate"][i])
+        r["heldout_formation_error"] = float(ho["formation_error"][i])
+    tr = make_population_evaluator(problem, 1)(base_x[None])
+    rows.append({"strategy": "base gains (no search)", "evaluations": 0, "rejected": 0,
+                 "best_objective": float(tr["objective"][0]),
+                 "train_escape_rate": float(tr["escape_rate"][0]),
+                 "train_formation_error": float(tr["formation_error"][0]),
+                 **{n: float(base_x[j]) for j, n in enumerate(problem.names)},
+                 "heldout_objective": float(ho["objective"][-1]),
+                 "heldout_escape_rate": float(ho["escape_rate"][-1]),
+                 "heldout_formation_error": float(ho["formation_error"][-1])})
+    df = pd.DataFrame(rows)
+    df.to_csv(out / "compare.csv", index=False)
+    (out / "compare.md").write_text(markdown(df))
+    from swarm_jax.search import plots
+
+    fig = plots.plot_convergence(pd.concat(conv, ignore_index=True),
+                                 f"{args.study}: budget {args.budget} evaluations")
+    fig.savefig(out / "convergence.png", bbox_inches="tight")
+    print(df.to_string(index=False))
+    return df
+
+
+if __name__ == "__main__":
+    main()

@@ -19,6 +19,8 @@ Distances, contacts and path are checked every step; the others are sampled ever
   contact, after a step with none).
 * ``min_obstacle_clearance``: min of ``d - robot_radius - obstacle_radius`` (inf if no obstacle).
 * ``path_length``: mean over active robots of the distance travelled.
+* ``max_speed``: the fastest any robot moved over one step (the paper asks the rotational
+  gain to keep robots under a "limited velocity"; ``sim.v_max`` imposes one).
 * ``stalled``: every robot moved slower than ``stall_speed`` for ``stall_time`` in a row while
   not at the target (a swarm flying apart has a still centroid, so robots are checked, not it).
 * ``final_distance``: centroid distance to the target at the end (a smooth objective).
@@ -52,6 +54,7 @@ class MetricState(NamedTuple):
     in_contact: jax.Array
     collisions: jax.Array
     path: jax.Array
+    max_speed: jax.Array
     # slow
     t_reach: jax.Array
     formed_t: jax.Array
@@ -84,6 +87,7 @@ class Metrics:
     collisions: jax.Array
     min_obstacle_clearance: jax.Array
     path_length: jax.Array
+    max_speed: jax.Array
     stalled: jax.Array
     final_distance: jax.Array
     nonfinite: jax.Array
@@ -98,7 +102,7 @@ def init(n: int, batch: tuple[int, ...], dtype) -> MetricState:
     false = jnp.zeros(batch, bool)
     return MetricState(
         min_pair=inf, min_clear=inf, in_contact=false,
-        collisions=jnp.zeros(batch, jnp.int32), path=zero,
+        collisions=jnp.zeros(batch, jnp.int32), path=zero, max_speed=zero,
         t_reach=inf, formed_t=inf, ref_set=false,
         ref_d=jnp.zeros((n, n) + batch, dtype), ref_link=jnp.zeros((n, n) + batch, bool),
         fe_sum=zero, fe_cnt=zero, sd_sum=zero, sd_cnt=zero, conn_samples=zero,
@@ -138,8 +142,9 @@ def update_fast(ms: MetricState, k: Kinematics, k_next: Kinematics, geo: Geometr
     step_clear = gap - mp.robot_radius - mp.obstacle_radius
     contact = (step_pair < 2 * mp.robot_radius) | (step_clear < 0)
     n_active = jnp.maximum(w.rmask.sum(0), 1)
-    step = jnp.sqrt((k_next.px - k.px) ** 2 + (k_next.py - k.py) ** 2)
-    step = jnp.where(w.rmask, step, 0.0).sum(0) / n_active
+    step = jnp.where(w.rmask, jnp.sqrt((k_next.px - k.px) ** 2 + (k_next.py - k.py) ** 2), 0.0)
+    speed = step.max(0) / p.sim.dt  # fastest robot's displacement over this step
+    step = step.sum(0) / n_active
     live = ~ms.nonfinite
     return ms._replace(
         min_pair=jnp.where(live, jnp.fmin(ms.min_pair, step_pair), ms.min_pair),
@@ -147,6 +152,7 @@ def update_fast(ms: MetricState, k: Kinematics, k_next: Kinematics, geo: Geometr
         in_contact=contact,
         collisions=ms.collisions + (live & contact & ~ms.in_contact).astype(jnp.int32),
         path=ms.path + jnp.where(live & jnp.isfinite(step), step, 0.0),
+        max_speed=jnp.where(live, jnp.fmax(ms.max_speed, speed), ms.max_speed),
     )
 
 
@@ -214,6 +220,7 @@ def finalize(ms: MetricState, k: Kinematics, w: World, p: Params, n_samples: int
         collisions=ms.collisions,
         min_obstacle_clearance=ms.min_clear,
         path_length=ms.path,
+        max_speed=ms.max_speed,
         stalled=ms.stall_max >= p.metric.stall_time,
         final_distance=jnp.sqrt(cx * cx + cy * cy),
         nonfinite=ms.nonfinite,

@@ -140,7 +140,7 @@ def test_heldout_must_differ_from_train():
     from swarm_jax.search.config import build
 
     cfg = _compose("swarm_search", [o.strip("'") for o in TINY[:2]]
-                   + ["heldout=[{name: ho, family: u_trap, count: 3, seed: 11}]"])
+                   + ["heldout=[{name: ho, family: u_trap, count: 2, seed: 11}]"])
     with pytest.raises(SearchError, match="also in train"):
         build(cfg)
     for name in ("swarm_search", "search_trial"):  # every strategy file and the trial compose
@@ -192,3 +192,29 @@ def test_trial_mode_scores_like_the_search(problem):
     assert got["objective"] == pytest.approx(float(want["objective"][0]), rel=1e-5)
     bad = evaluate_trial(_compose("search_trial", over + ["gains.c1=3.0", "gains.c2=2.0"]))
     assert bad == {"feasible": False, "objective": 10.0}
+
+
+def test_diverged_points_rank_last_and_never_stop_a_search(problem):
+    """A stand-in evaluator where half of the box diverges (objective inf, diverged > 0)."""
+    from swarm_jax.search import strategies as St
+
+    def fake(x):
+        u = problem.to_unit(x)
+        bad = u[:, 0] > 0.5
+        j = np.where(bad, np.inf, (u[:, 0] - 0.3) ** 2 + (u[:, 1] - 0.2) ** 2)
+        nan = np.full(len(x), np.nan)
+        return {"escape_rate": np.where(bad, 0.0, 1.0), "formation_error": nan,
+                "time_to_target": nan, "collision_rate": np.zeros(len(x)),
+                "diverged": bad.astype(float), "objective": j,
+                "feasible": problem.feasible(x)}
+
+    for name, run in [("es", St._es), ("grid", St._grid), ("es_grad", St._es_grad)]:
+        strategy = Strategy(name, population=8, grid_num=3, directions=2, sigma=0.2)
+        hist = St.History(name, problem.names)
+        run(problem, strategy, 64, fake, hist)
+        df = hist.frame()
+        assert (df["diverged"] > 0).any(), name  # diverged points were met and counted
+        best = hist.best()
+        assert np.isfinite(best["objective"]) and best["diverged"] == 0, name
+        order = rank(df["objective"].to_numpy())
+        assert not np.isfinite(df["objective"].to_numpy()[order[-1]])

@@ -164,6 +164,14 @@ def test_swarm_search_end_to_end_and_best_gains_load(tmp_path):
     sim_cfg = _compose("sim", [f"hydra.searchpath=[file://{tmp_path}]", "gains=best"])
     assert sim_cfg.gains.c1 == pytest.approx(summary["best"]["gains.c1"])
     assert sim_cfg.gains.name == "best"
+    from swarm_jax.config import register_sweep_configs
+
+    register_sweep_configs()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        sweep_cfg = compose("swarm_sweep", overrides=[f"hydra.searchpath=[file://{tmp_path}]",
+                                                      "gains=best", "sweep=ci_smoke"])
+    assert sweep_cfg.gains.c2 == pytest.approx(summary["best"]["gains.c2"])
 
 
 def test_swarm_search_cli_refuses_with_one_line(tmp_path):

@@ -70,8 +70,8 @@ class Axis:
             return np.asarray(self.values, float)
         # rounded so that a grid through 0 holds 0.0, not -1.1e-16, in tables and plots
         if self.log:
-            return np.round(np.geomspace(self.low, self.high, self.num), 12)
-        return np.round(np.linspace(self.low, self.high, self.num), 12)
+            return np.round(np.geomspace(self.low, self.high, self.num), 12) + 0.0
+        return np.round(np.linspace(self.low, self.high, self.num), 12) + 0.0  # -0.0 -> 0.0
 
     def scale(self, u: np.ndarray) -> np.ndarray:
         """Map unit-interval samples to the axis."""

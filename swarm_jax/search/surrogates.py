@@ -4,7 +4,8 @@ The metrics of :mod:`swarm_jax.metrics` split three ways for autodiff:
 
 * **smooth** (differentiable almost everywhere; :data:`SMOOTH_METRICS`): ``final_distance``,
   ``formation_error``, ``shape_distortion``, ``path_length``, ``min_pair_distance``,
-  ``min_obstacle_clearance``. A ``min`` over time has a subgradient (the active step's).
+  ``min_obstacle_clearance``, ``max_speed``. A ``min`` or ``max`` over time has a subgradient
+  (the active step's).
 * **piecewise constant** (:data:`NONSMOOTH_METRICS`): ``reached``, ``escaped``, ``collisions``,
   ``time_to_target``, ``formed_time``, ``connectivity``, ``stalled``, ``nonfinite``. Their
   derivative is zero almost everywhere and undefined at the jumps: it says nothing, so
@@ -42,10 +43,10 @@ from swarm_jax.params import ModelOptions, Params, SimOptions
 from swarm_jax.rollout import make_rollout
 from swarm_jax.scenarios import Scenario
 
-SMOOTH_METRICS: tuple[str, ...] = (
+SMOOTH_METRICS: tuple[str, ...] = tuple(m for m in (
     "final_distance", "formation_error", "shape_distortion", "path_length",
-    "min_pair_distance", "min_obstacle_clearance",
-)
+    "min_pair_distance", "min_obstacle_clearance", "max_speed",
+) if m in METRIC_NAMES)
 NONSMOOTH_METRICS: tuple[str, ...] = tuple(m for m in METRIC_NAMES if m not in SMOOTH_METRICS)
 SURROGATES: tuple[str, ...] = ("soft_target_distance", "soft_collision")
 DIFFERENTIABLE: tuple[str, ...] = SMOOTH_METRICS + SURROGATES

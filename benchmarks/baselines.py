@@ -24,11 +24,15 @@ TINY = 1e-12
 #: discontinuous (the c1/c2 switch of eq. 20 at ``F_top . n_or = 0``, the sensing edge
 #: ``r_beta`` of eq. 12, the link edge ``r_alpha`` of eq. 22, the ``r_tau`` switch of eq. 10):
 #: a last-bit difference in a sum's order can put a robot on the other side of one at some
-#: step, and from there the two trajectories are different exact solutions. So the check is
-#: that at least MIN_FRACTION of the variants agree within the tolerance in float64 (the others
-#: are reported), and that the loop's first scenarios agree.
+#: step, and from there the two trajectories are different exact solutions (over 2000 steps
+#: this happens to most variants). So the final positions are reported, and the check is the
+#: step map along the whole run (:func:`shadow_check`): restarted from the simulator's state
+#: every 10 steps, at least MIN_FRACTION of the (variant, segment) pairs must agree within the
+#: float64 tolerance after 10 steps (measured: 98.7 %; the loop's scenarios 99.5 %; segments
+#: where a robot chatters along the c1/c2 switch or passes close to an obstacle, where the
+#: 1/d^3 repulsion amplifies any difference, make up the rest).
 TOLERANCE = {"float64": 1e-6, "float32": 1e-2}
-MIN_FRACTION = 0.9
+MIN_FRACTION = 0.95
 
 
 def _np_ns():
@@ -129,18 +133,19 @@ def _expand(g, k: int):
     return SimpleNamespace(**out)
 
 
-def rollout(xp, s, w, g, n_steps: int):
-    """Semi-implicit Euler, ``n_steps`` steps from state ``s``; returns the final state."""
+def rollout(xp, s, w, g, n_steps: int, first_step: int = 0, full_state: bool = False):
+    """Semi-implicit Euler, ``n_steps`` steps from state ``s`` at step ``first_step``; returns
+    the final ``(px, py)`` (and ``(vx, vy)`` with ``full_state``)."""
     dt = g.dt
     g1 = _expand(g, 1)
     dt_e, vmax = g1.dt, g1.v_max
     px, py, vx, vy = s.px, s.py, s.vx, s.vy
     for i in range(n_steps):
-        t = i * dt
+        t = (first_step + i) * dt
         ux, uy = accel(xp, SimpleNamespace(px=px, py=py, vx=vx, vy=vy), w, g, t)
         vx, vy = _clip(xp, vx + ux * dt_e, vy + uy * dt_e, vmax)
         px, py = px + vx * dt_e, py + vy * dt_e
-    return px, py
+    return (px, py, vx, vy) if full_state else (px, py)
 
 
 def _world(scn, to):
@@ -239,6 +244,61 @@ def _best_torch_threads(params, scn) -> int:
     return best
 
 
+def shadow_check(params, scn, n_steps: int, every: int = 10, loop_count: int = 4) -> dict:
+    """Step-map check along the whole run, free of the discontinuities' amplification.
+
+    The simulator records its state every ``every`` steps; each baseline restarts from every
+    recorded state (positions and velocities, at its time) and runs ``every`` steps; the
+    result is compared with the next recorded state. Returns, per baseline, the worst and the
+    99.9th-percentile position error over all segments and variants, and the fraction of
+    (variant, segment) pairs within the float64 tolerance.
+    """
+    import jax
+    import torch
+
+    from swarm_jax.params import DEFAULT_MODEL, SimOptions
+    from swarm_jax.rollout import make_rollout
+
+    sim = SimOptions(n_steps=n_steps, metric_every=every, record_every=every)
+    _, tr = jax.jit(make_rollout(DEFAULT_MODEL, sim))(params, scn)
+    rec = [np.asarray(a) for a in (tr.px, tr.py, tr.vx, tr.vy)]  # (V, T, n)
+    x0 = np.asarray(scn.robot_x)
+    start = [np.concatenate([a0[:, None], a[:, :-1]], axis=1) for a0, a in
+             zip((x0, np.asarray(scn.robot_y), np.zeros_like(x0), np.zeros_like(x0)), rec,
+                 strict=True)]
+    tnp = lambda a: np.asarray(a)  # noqa: E731
+    ttorch = lambda a: torch.from_numpy(np.array(a))  # noqa: E731
+    impls = {"numpy_batched": (_np_ns(), tnp), "torch_batched": (_torch_ns(), ttorch)}
+    errs = {k: [] for k in ("numpy_loop", *impls)}
+    for j in range(rec[0].shape[1]):
+        for name, (xp, to) in impls.items():
+            w, g = _world(scn, to), _gains(params, to)
+            s0 = SimpleNamespace(**{k: to(a[:, j]) for k, a in
+                                    zip(("px", "py", "vx", "vy"), start, strict=True)})
+            with torch.inference_mode():
+                px, py = rollout(xp, s0, w, g, every, first_step=j * every)
+            errs[name].append(np.maximum(np.abs(np.asarray(px) - rec[0][:, j]),
+                                         np.abs(np.asarray(py) - rec[1][:, j])).max(-1))
+        e = []
+        for v in range(loop_count):
+            one = lambda a, v=v: np.asarray(a)[v]  # noqa: E731
+            s0 = SimpleNamespace(**{k: a[v, j] for k, a in
+                                    zip(("px", "py", "vx", "vy"), start, strict=True)})
+            px, py = rollout(_np_ns(), s0, _world(scn, one), _gains(params, None, v), every,
+                             first_step=j * every)
+            e.append(max(np.abs(px - rec[0][v, j]).max(), np.abs(py - rec[1][v, j]).max()))
+        errs["numpy_loop"].append(np.asarray(e))
+    tol = TOLERANCE[str(x0.dtype)]
+    out = {}
+    for k, v in errs.items():
+        a = np.stack(v)
+        out[k] = {"max_abs_position_error": float(a.max()),
+                  "p99_9_abs_position_error": float(np.quantile(a, 0.999)),
+                  "fraction_within_tolerance": float((a <= tol).mean()),
+                  "segments": int(a.size)}
+    return out
+
+
 def task_baselines(quick: bool) -> dict:
     """Time the four implementations on the same scenarios and steps; check final positions.
 
@@ -293,9 +353,13 @@ def task_baselines(quick: bool) -> dict:
               + " | within tol " + ", ".join(f"{k} {v['fraction_within_tolerance']:.3f}"
                                              for k, v in errs.items()), flush=True)
     res["results"] = timing
+    params, scn = inputs(n, m, batch, "float64")
+    res["step_map_check_float64"] = shadow = shadow_check(params, scn, steps)
+    print("  step map, float64: " + ", ".join(
+        f"{k} {v['fraction_within_tolerance']:.4f} within, max {v['max_abs_position_error']:.1e}"
+        for k, v in shadow.items()), flush=True)
     res["tolerance"] = {"abs_position_error": TOLERANCE,
-                         "min_fraction_of_variants_float64": MIN_FRACTION}
-    res["check_passed"] = all(
-        v["fraction_within_tolerance"] >= MIN_FRACTION
-        for v in timing["float64"]["position_error_vs_jax"].values())
+                         "min_fraction_float64": MIN_FRACTION}
+    res["check_passed"] = all(v["fraction_within_tolerance"] >= MIN_FRACTION
+                              for v in shadow.values())
     return res

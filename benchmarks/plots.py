@@ -8,6 +8,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import NullFormatter  # noqa: E402
 
 
 def _rate(rows, key):
@@ -27,6 +28,7 @@ def scaling(results: dict, out: Path) -> Path:
                 ax.plot(x, y, "o-", label=dtype)
         ax.set_xscale("symlog" if key == "n_obstacles" else "log")
         ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(label)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("swarm-steps / s (1 CPU device)")

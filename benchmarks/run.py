@@ -3,6 +3,7 @@
     python -m benchmarks.run            # full (about 15 minutes on the 2-core CPU)
     python -m benchmarks.run --quick    # reduced sizes (about 2 minutes)
     python -m benchmarks.run --only core,baselines
+    python -m benchmarks.run --report-only      # table and plots from the JSON already there
 
 Each measurement needing its own JAX start (device count, float64) is a subprocess of
 ``benchmarks.jax_bench``; this process only gathers, derives the roofline and plots.
@@ -90,6 +91,11 @@ def table(res: dict) -> str:
             add(f"final positions within {bl['tolerance']['abs_position_error'][dtype]:g} "
                 f"({dtype})", ", ".join(f"{k} {v['fraction_within_tolerance']:.1%}"
                                         for k, v in t["position_error_vs_jax"].items()))
+        sm = bl.get("step_map_check_float64")
+        if sm:
+            add("step map, restarted from the simulator every 10 steps, within 1e-6 (float64)",
+                ", ".join(f"{k} {v['fraction_within_tolerance']:.1%}" for k, v in sm.items())
+                + f" (check {'passed' if bl['check_passed'] else 'failed'})")
     rf = res.get("roofline") or {}
     if "flops_per_swarm_step" in rf:
         add("XLA FLOPs per swarm-step (upper bound)", f"{rf['flops_per_swarm_step']:.0f}")
@@ -120,10 +126,12 @@ def main(argv=None) -> None:
     ap.add_argument("--quick", action="store_true", help="reduced sizes, about 2 minutes")
     ap.add_argument("--only", default="", help="comma list of: " + ",".join(GROUPS))
     ap.add_argument("--out", default=str(RESULTS), help="results folder")
+    ap.add_argument("--report-only", action="store_true",
+                    help="run nothing: table, roofline and plots from the JSON already there")
     a = ap.parse_args(argv)
     out = Path(a.out) / ("quick" if a.quick else "full")
     out.mkdir(parents=True, exist_ok=True)
-    groups = [g for g in (a.only.split(",") if a.only else GROUPS) if g]
+    groups = [] if a.report_only else [g for g in (a.only.split(",") if a.only else GROUPS) if g]
     t0 = time.perf_counter()
     res = {}
     for g in groups:

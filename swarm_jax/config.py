@@ -39,23 +39,25 @@ class ConfigError(SwarmJaxError):
     """An invalid configuration value; the message names the key and the rule."""
 
 
-def _schema(name: str, source, defaults, label: str):
+def schema(name: str, source, defaults, label: str | None = None):
     """A config dataclass mirroring the fields of ``source`` (a params or options dataclass)
-    with the values of ``defaults``, plus a ``name``; one definition of every default.
+    with the values of ``defaults``, plus a ``name`` field when ``label`` is given; one
+    definition of every default.
 
     Literal-typed options become ``str`` (OmegaConf has no Literal); their values are checked
     when the options are built, with the key named."""
     kinds = {"bool": bool, "int": int, "float": float}
     fs = [(f.name, kinds.get(str(f.type), str), field(default=getattr(defaults, f.name)))
           for f in dataclasses.fields(source)]
-    fs.append(("name", str, field(default=label)))
+    if label is not None:
+        fs.append(("name", str, field(default=label)))
     return dataclasses.make_dataclass(name, fs)
 
 
 #: The readings of NOTES.md (:class:`swarm_jax.params.ModelOptions`), defaults of the preset.
-ModelConfig = _schema("ModelConfig", ModelOptions, DEFAULT_MODEL, "default")
-GainsConfig = _schema("GainsConfig", Gains, Gains(), "paper")
-MetricConfig = _schema("MetricConfig", MetricParams, MetricParams(), "default")
+ModelConfig = schema("ModelConfig", ModelOptions, DEFAULT_MODEL, "default")
+GainsConfig = schema("GainsConfig", Gains, Gains(), "paper")
+MetricConfig = schema("MetricConfig", MetricParams, MetricParams(), "default")
 
 
 @dataclass

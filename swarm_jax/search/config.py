@@ -58,16 +58,8 @@ class SearchSpaceConfig:
     constraints: list[str] = field(default_factory=list)  # e.g. "gains.r_alpha > gains.r0"
 
 
-@dataclass
-class WeightsConfig:
-    """Mirrors :class:`swarm_jax.search.objectives.Weights`."""
-
-    escape: float = 1.0
-    formation: float = 0.5
-    time: float = 0.1
-    collision: float = 0.5
-    formation_scale: float = 20.0
-    time_scale: float = 400.0
+#: Mirrors :class:`swarm_jax.search.objectives.Weights` (its defaults, one definition).
+WeightsConfig = C.schema("WeightsConfig", Weights, Weights())
 
 
 @dataclass
@@ -80,7 +72,7 @@ class SearchStudyFields:
     train: list[C.ScenarioConfig] = field(default_factory=list)
     heldout: list[C.ScenarioConfig] = field(default_factory=list)
     report_cases: list[str] = field(default_factory=lambda: ["paper_u_trap"])
-    objective: WeightsConfig = field(default_factory=WeightsConfig)
+    objective: WeightsConfig = field(default_factory=WeightsConfig)  # type: ignore[valid-type]
     smooth: float = 5.0  # softening length of the surrogates (optax strategy)
 
 

@@ -36,6 +36,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from swarm_jax import fields as F
 from swarm_jax.controller import Geometry, Kinematics, World
 from swarm_jax.params import Params
 
@@ -160,8 +161,6 @@ def update_slow(ms: MetricState, k: Kinematics, w: World, t, p: Params,
                 every: int) -> MetricState:
     """Every ``every`` steps, on the state ``k`` at time ``t``: reaching, formation,
     connectivity and stalling. Each sample stands for ``every * dt`` of simulated time."""
-    from swarm_jax import fields as F
-
     mp, g = p.metric, p.gains
     span = every * p.sim.dt
     rmask = w.rmask

@@ -32,6 +32,12 @@ def _obstacles(scn: Scenario, t: float = 0.0):
     return ox[mask], oy[mask], _np(scn.rotation_dir)[mask]
 
 
+def _active_paths(scn: Scenario, traj: Trajectory):
+    """Recorded positions of the active robots, ``(T, n_active)`` each, and the times."""
+    rmask = _np(scn.robot_mask).astype(bool)
+    return _np(traj.px)[:, rmask], _np(traj.py)[:, rmask], _np(traj.t)
+
+
 def _links(px, py, r_alpha):
     """Segments between robots closer than ``r_alpha`` (the links of eq. 22)."""
     segs = []
@@ -49,9 +55,9 @@ def plot_trajectory(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: flo
     own = ax is None
     if own:
         fig, ax = plt.subplots(figsize=(8, 7), dpi=150)
-    rmask = _np(scn.robot_mask).astype(bool)
-    px, py = _np(traj.px)[:, rmask], _np(traj.py)[:, rmask]
-    t = _np(traj.t)
+    px, py, t = _active_paths(scn, traj)
+    active = _np(scn.robot_mask).astype(bool)
+    x0, y0 = _np(scn.robot_x)[active], _np(scn.robot_y)[active]
     ox, oy, rot = _obstacles(scn)
     for x, y in zip(ox, oy, strict=True):
         ax.add_patch(plt.Circle((x, y), r_beta, color="0.6", fill=False, ls=":", lw=0.7))
@@ -66,10 +72,9 @@ def plot_trajectory(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: flo
                label="target", zorder=4)
     for i in range(px.shape[1]):
         c = ROBOT_COLOURS[i % 10]
-        ax.plot(np.r_[float(_np(scn.robot_x)[rmask][i]), px[:, i]],
-                np.r_[float(_np(scn.robot_y)[rmask][i]), py[:, i]], c=c, lw=1.2,
+        ax.plot(np.r_[x0[i], px[:, i]], np.r_[y0[i], py[:, i]], c=c, lw=1.2,
                 label=f"robot {i + 1}")
-        ax.scatter([_np(scn.robot_x)[rmask][i]], [_np(scn.robot_y)[rmask][i]], c=[c], marker="o",
+        ax.scatter([x0[i]], [y0[i]], c=[c], marker="o",
                    s=30, edgecolors="k", zorder=4)
     t_end = t[-1]
     if metrics and metrics.get("reached") and np.isfinite(metrics.get("time_to_target", np.nan)):
@@ -104,9 +109,7 @@ def plot_distances(scn: Scenario, traj: Trajectory, r0: float, r_alpha: float, a
     own = ax is None
     if own:
         fig, ax = plt.subplots(figsize=(8, 4), dpi=150)
-    rmask = _np(scn.robot_mask).astype(bool)
-    px, py = _np(traj.px)[:, rmask], _np(traj.py)[:, rmask]
-    t = _np(traj.t)
+    px, py, t = _active_paths(scn, traj)
     n = px.shape[1]
     for i in range(n):
         for j in range(i + 1, n):
@@ -128,9 +131,7 @@ def save_gif(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: float, pat
     """Animate the run (robots, links, obstacles at their current positions) into a GIF."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    rmask = _np(scn.robot_mask).astype(bool)
-    px, py = _np(traj.px)[:, rmask], _np(traj.py)[:, rmask]
-    t = _np(traj.t)
+    px, py, t = _active_paths(scn, traj)
     idx = np.linspace(0, len(t) - 1, min(frames, len(t))).round().astype(int)
     fig, ax = plt.subplots(figsize=(6, 5.5), dpi=100)
     allx = np.r_[px.ravel(), _obstacles(scn)[0], float(scn.target_x)]

@@ -96,7 +96,7 @@ def summarize(df: pd.DataFrame) -> pd.DataFrame:
     collision (finite)."""
     df = with_success(df)
     keys = ["reading", "point"]
-    params = [c for c in param_columns(df)]
+    params = param_columns(df)
     g = df.groupby(keys, sort=True)
     out = g[params].first()
     out["n_scenarios"] = g.size()

@@ -24,7 +24,7 @@ from jax import lax
 from swarm_jax import metrics as M
 from swarm_jax.controller import Kinematics, World, control_input
 from swarm_jax.dynamics import INTEGRATORS
-from swarm_jax.params import ModelOptions, Params, SimOptions, as_arrays
+from swarm_jax.params import ModelOptions, Params, SimOptions, as_arrays, validate_params
 from swarm_jax.scenarios import Scenario
 
 
@@ -142,8 +142,6 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
 
     Parameters are validated first (:func:`swarm_jax.params.validate_params`).
     """
-    from swarm_jax.params import validate_params
-
     validate_params(params)
     model = ModelOptions() if model is None else model
     sim = SimOptions() if sim is None else sim

@@ -7,7 +7,8 @@ measuring, so the two programs are compiled in the same process and their calls 
 ``base, target, base, target, ...``: slow phases of the machine hit both. The base revision is
 extracted with ``git archive`` into a temporary directory and imported first; its compiled
 program is kept, the ``swarm_jax`` modules are dropped, and the target (default: this working
-tree) is imported and compiled. Prints the median swarm-steps/s of each and their ratio.
+tree) is imported and compiled. Prints the median swarm-steps/s of each and their ratio, and
+the ratio of their fastest calls (the robust figure while other work shares the machine).
 
 ``--params`` sets parameters of the target run only (e.g. ``sim.v_max=6 sim.u_max=2``), to
 measure the cost of an option with one revision (``--base`` omitted: the same tree twice).
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -104,14 +106,20 @@ def main(argv=None) -> None:
             times[k].append(time.perf_counter() - t0)
     steps = case["batch"] * case["n_steps"]
     res = {k: steps / statistics.median(v) for k, v in times.items()}
+    # the fastest call of each: the closest to the machine's uncontended speed when other work
+    # shares it (the median then measures the load as much as the program)
+    best = {k: steps / min(v) for k, v in times.items()}
     out = {"case": case, "devices": a.devices, "rounds": a.rounds, "base": a.base or "this tree",
            "target_params": overrides, "swarm_steps_per_second": res,
            "ratio_target_over_base": res["target"] / res["base"],
-           "times_s": times}
+           "swarm_steps_per_second_best": best,
+           "ratio_target_over_base_best": best["target"] / best["base"],
+           "load_average": os.getloadavg(), "times_s": times}
     print(f"base ({out['base']}): {res['base']:.3e} swarm-steps/s, target "
           f"({a.target}{' ' + str(overrides) if overrides else ''}): {res['target']:.3e}; "
           f"target/base = {out['ratio_target_over_base']:.3f} (median of {a.rounds} "
-          "alternating calls each)")
+          f"alternating calls each; fastest calls: {out['ratio_target_over_base_best']:.3f}; "
+          f"load average {os.getloadavg()[0]:.1f})")
     if a.out:
         a.out.write_text(json.dumps(out, indent=2) + "\n")
 

@@ -1,7 +1,11 @@
 """``swarm_jax.analysis``: aggregates checked against tables worked by hand, fields against
-the force laws and the invariants of the paper, runs and figures on tiny cases."""
+the force laws and the invariants of the paper, runs and figures on tiny cases; the package
+index re-exports every public name of its modules."""
 
+import ast
 import dataclasses
+import importlib
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -44,6 +48,35 @@ def _table() -> pd.DataFrame:
                 "time_to_target": 100.0 + point, "min_pair_distance": 15.0,
             })
     return pd.DataFrame(rows)
+
+
+def _public_names(module) -> list[str]:
+    """Top-level functions, classes and constants that ``module``'s source defines (not
+    ``plt``, which each module takes from ``swarm_jax.plots``)."""
+    tree = ast.parse(Path(module.__file__).read_text())
+    names = []
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef | ast.ClassDef):
+            names.append(node.name)
+        elif isinstance(node, ast.AnnAssign | ast.Assign):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names += [t.id for t in targets if isinstance(t, ast.Name)]
+    return [n for n in names if not n.startswith("_") and n != "plt"]
+
+
+def test_the_package_index_re_exports_every_public_name_of_its_modules():
+    modules = ["field_maps", "labels", "paper_cases", "sensitivity_map", "sweeps"]
+    assert A.__all__[:len(modules)] == modules
+    seen = []
+    for name in modules:
+        module = importlib.import_module(f"swarm_jax.analysis.{name}")
+        assert module.__doc__, f"{name} has no docstring saying what it holds"
+        for n in _public_names(module):
+            assert n in A.__all__, f"swarm_jax.analysis does not re-export {name}.{n}"
+            assert getattr(A, n) is getattr(module, n)
+            seen.append(n)
+    assert sorted(seen) == sorted(A.__all__[len(modules):])  # each name once, none stale
+    assert A.plt is A.sweeps.plt  # the notebooks' A.plt
 
 
 def test_marginal_effects_by_hand():

@@ -109,7 +109,7 @@ def pareto_front(escape_rate, formation_error, valid=None) -> np.ndarray:
     min formation error): ``j`` dominates ``i`` if it is at least as good on both and strictly
     better on one, so points that tie on both are all kept. Points that are not ``valid``
     (diverged, infeasible) or have a non-finite value are never on the front, and dominate
-    nothing. The project's one Pareto front (:func:`swarm_jax.analysis.pareto_front` selects
+    nothing. The project's one Pareto front (:func:`swarm_jax.analysis.sweeps.pareto_front` selects
     rows of a summary with it). O(P log P)."""
     e = np.asarray(escape_rate, float)
     f = np.asarray(formation_error, float)

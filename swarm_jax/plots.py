@@ -267,12 +267,14 @@ def _edges(v):
     return np.r_[v[0] - (mid[0] - v[0]), mid, v[-1] + (v[-1] - mid[-1])]
 
 
-def plot_sweep_heatmap(df, summary, title: str = ""):
+def plot_sweep_heatmap(df, summary, axes, title: str = ""):
     """The picture of a sweep: escape rate and formation error over the first two swept axes
-    (one axis: curves; none: readings x scenarios)."""
-    from swarm_jax.results import swept_columns, with_success
+    (one axis: curves; none: readings x scenarios).
 
-    axes = swept_columns(df)
+    ``df``: the results table with its ``success`` column (``swarm_jax.results.with_success``);
+    ``summary``: its per-point summary (``swarm_jax.results.summarize``); ``axes``: its swept
+    columns in order (``swarm_jax.results.swept_columns``). Passed in, not computed here, so
+    that the figures do not import the tables (``swarm_jax.outputs`` joins the two)."""
     if len(axes) >= 2:
         x, y = axes[0], axes[1]
         readings = list(dict.fromkeys(summary["reading"]))[:MAX_READING_ROWS]
@@ -309,8 +311,7 @@ def plot_sweep_heatmap(df, summary, title: str = ""):
         a1.legend(fontsize=8)
         a1.set_title(title, fontsize=10)
     else:
-        ok = with_success(df)
-        table = ok.pivot_table(index="reading", columns="scenario.name", values="success",
+        table = df.pivot_table(index="reading", columns="scenario.name", values="success",
                                aggfunc="mean", sort=False)
         fig, a1 = plt.subplots(figsize=(1.6 * table.shape[1] + 4, 0.45 * table.shape[0] + 2),
                                dpi=110)

@@ -15,7 +15,6 @@ is missing and a :class:`PartialStudyWarning` is issued.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -351,22 +350,6 @@ def export(path, out) -> Path:
 
         write(ds, out)
     return out
-
-
-def write_outputs(out_dir: Path, df: pd.DataFrame, title: str = "") -> dict:
-    """``results.parquet``, ``summary.json`` and ``heatmap.png`` for a complete study."""
-    from swarm_jax import plots
-
-    out_dir = Path(out_dir)
-    atomic_write_bytes(out_dir / RESULTS, parquet_bytes(df))
-    summary = summarize(df)
-    records = json.loads(summary.to_json(orient="records"))
-    payload = {"title": title, "n_variants": len(df), "points": records,
-               "best": json.loads(best_points(summary).to_json(orient="records"))}
-    atomic_write_bytes(out_dir / "summary.json", (json.dumps(payload, indent=2) + "\n").encode())
-    fig = plots.plot_sweep_heatmap(df, summary, title=title)
-    fig.savefig(out_dir / "heatmap.png", bbox_inches="tight")
-    return payload
 
 
 def format_best(summary: pd.DataFrame, k: int = 5) -> str:

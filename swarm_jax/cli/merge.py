@@ -31,7 +31,9 @@ def main(argv: list[str] | None = None) -> int:
     except SwarmJaxError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    R.write_outputs(args.directory, df, title=first["study"])
+    from swarm_jax.outputs import write_outputs  # matplotlib: only once the merge holds
+
+    write_outputs(args.directory, df, title=first["study"])
     print(f"merged {first['shard']['count']} shards, {len(df)} variants -> "
           f"{args.directory / R.RESULTS}")
     print(R.format_best(R.summarize(df)))

@@ -97,9 +97,11 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
             log.info("shard %d/%d complete; combine the shards with: swarm-sweep-merge %s",
                      cfg.shard.index + 1, cfg.shard.count, out_dir.parent)
             return manifest
+        from swarm_jax.outputs import write_outputs  # matplotlib: only for a complete study
+
         df = collect(out_dir)
         title = f"{study.name}: {cfg.sweep.description}".strip(": ")
-        R.write_outputs(out_dir, df, title=title)
+        write_outputs(out_dir, df, title=title)
     summary = R.summarize(df)
     print(f"\n{study.name}: {len(df)} variants, {len(summary)} parameter points x readings, "
           f"{manifest['n_scenarios']} scenarios")

@@ -419,15 +419,21 @@ class AxisConfig:
     num: int | None = None  # grid sampler: points along the axis
     log: bool = False
     values: list[float] | None = None  # grid sampler: explicit values instead
+    # another axis' name: this axis samples an offset and the parameter runs at that axis'
+    # value plus it (e.g. gains.c2 = gains.c1 + delta keeps c1 < c2 for every point)
+    offset_of: str | None = None
 
 
 @dataclass
 class SpaceConfig:
-    sampler: str = "grid"  # grid | uniform | sobol | lhs
-    n: int = 0  # sample count for the random samplers
+    sampler: str = "grid"  # grid | uniform | sobol | lhs | saltelli | morris
+    # sample count for the random samplers; saltelli: base samples (n (D + 2) points);
+    # morris: trajectories (n (D + 1) points)
+    n: int = 0
     seed: int = 0
     axes: list[AxisConfig] = field(default_factory=list)
     constraints: list[str] = field(default_factory=list)  # e.g. "gains.r_alpha > gains.r0"
+    levels: int = 4  # morris: grid levels per axis
 
 
 @dataclass
@@ -620,9 +626,22 @@ def _resolve_neighbours(sim: SimOptions, parts) -> SimOptions:
     return dataclasses.replace(sim, neighbours=N.mode(sim, n, m))
 
 
+def space_of(sp: dict):
+    """The :class:`swarm_jax.space.Space` of a study's ``sweep.space`` (a plain dict, as in a
+    study's manifest ``definition``)."""
+    from swarm_jax.space import Axis, Space
+
+    return Space(
+        axes=tuple(Axis(name=a["name"], low=a["low"], high=a["high"], num=a["num"],
+                        log=a["log"], values=None if a["values"] is None else tuple(a["values"]),
+                        offset_of=a.get("offset_of"))
+                   for a in sp["axes"]),
+        sampler=sp["sampler"], n=sp["n"], seed=sp["seed"],
+        constraints=tuple(sp["constraints"]), levels=sp.get("levels", 4))
+
+
 def study(cfg):
     """Validate and convert a composed ``swarm-sweep`` config into a :class:`Study`."""
-    from swarm_jax.space import Axis, Space
     from swarm_jax.sweep import Study, scenario_set
 
     s = cfg.sweep
@@ -631,13 +650,7 @@ def study(cfg):
     if sim.record_every:
         raise ConfigError("sim.record_every must be 0 in a sweep (metrics only, no trajectories)")
     base = params(cfg.gains, cfg.sim, cfg.metric)
-    sp = _plain(s.space)
-    space = Space(
-        axes=tuple(Axis(name=a["name"], low=a["low"], high=a["high"], num=a["num"],
-                        log=a["log"], values=None if a["values"] is None else tuple(a["values"]))
-                   for a in sp["axes"]),
-        sampler=sp["sampler"], n=sp["n"], seed=sp["seed"],
-        constraints=tuple(sp["constraints"]))
+    space = space_of(_plain(s.space))
     for i, a in enumerate(space.axes):  # every point lies within its axis' ends or values
         ends = [v for v in (a.values or (a.low, a.high)) if v is not None]
         if a.name in PARAM_NAMES and ends:
@@ -665,6 +678,13 @@ def study(cfg):
     # options that did not exist when most studies were defined stay out of the definition
     # where they change nothing, so that those studies keep their ids: the large-scene keys
     # of the other families, and the neighbour options of a study on the dense path
+    # (and the design keys of the space where they are unset: offsets, Morris levels)
+    dspace = definition["sweep"]["space"]
+    for a in dspace["axes"]:
+        if a.get("offset_of") is None:
+            a.pop("offset_of", None)
+    if dspace["sampler"] != "morris":
+        dspace.pop("levels", None)
     for sc in definition["sweep"]["scenarios"]:
         if sc["family"] not in _map_families():
             for k in MAP_KEYS:

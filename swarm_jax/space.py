@@ -5,6 +5,16 @@ the base value. Samplers: ``grid`` (the product of every axis' values), ``unifor
 and ``lhs`` (Latin hypercube), each on linear or log axes. Infeasible points (breaking the
 parameter rules of :func:`swarm_jax.params.param_violations`, e.g. ``-1 < c1 < c2``, or a
 user constraint such as ``"gains.r_alpha > gains.r0"``) are counted, reported and left out.
+
+The designs of global sensitivity analysis (:data:`DESIGNS`, analysed by
+:mod:`swarm_jax.global_sensitivity`) are SALib's: ``saltelli`` (Saltelli's cross-sampled
+Sobol' sequence, ``n (D + 2)`` points for ``n`` base samples and ``D`` axes, first and total
+order) and ``morris`` (``n`` one-at-a-time trajectories of ``D + 1`` points on a ``levels``
+grid). Their estimators read the outputs in the design's order and need every point, so the
+points keep SALib's order and an infeasible point is refused, not left out. A rule between two
+axes such as ``c1 < c2`` is kept by a reparametrisation instead: an axis with
+``offset_of: gains.c1`` samples the offset ``delta`` over ``[low, high]`` and runs
+``gains.c2 = gains.c1 + delta``; its indices are those of ``delta``.
 """
 
 from __future__ import annotations
@@ -18,7 +28,9 @@ import numpy as np
 from swarm_jax.errors import SwarmJaxError
 from swarm_jax.params import PARAM_NAMES, UNBOUNDED, Params, flat_params, param_violations
 
-SAMPLERS = ("grid", "uniform", "sobol", "lhs")
+SAMPLERS = ("grid", "uniform", "sobol", "lhs", "saltelli", "morris")
+#: The samplers whose points form a design of SALib, in its order, none left out.
+DESIGNS = ("saltelli", "morris")
 
 
 class SpaceError(SwarmJaxError):
@@ -28,7 +40,8 @@ class SpaceError(SwarmJaxError):
 @dataclass(frozen=True)
 class Axis:
     """One swept parameter: explicit ``values``, or ``[low, high]`` with ``num`` grid points
-    (grid sampler) on a linear or ``log`` scale."""
+    (grid sampler) on a linear or ``log`` scale. With ``offset_of`` (another axis' name) the
+    axis samples an offset: the parameter runs at that axis' value plus this one's."""
 
     name: str
     low: float | None = None
@@ -36,6 +49,12 @@ class Axis:
     num: int | None = None
     log: bool = False
     values: tuple[float, ...] | None = None
+    offset_of: str | None = None
+
+    @property
+    def factor(self) -> str:
+        """What the axis samples: its parameter, or ``"gains.c2 - gains.c1"`` for an offset."""
+        return f"{self.name} - {self.offset_of}" if self.offset_of else self.name
 
     def check(self, sampler: str, where: str) -> None:
         if self.name not in PARAM_NAMES:
@@ -84,13 +103,16 @@ class Axis:
 
 @dataclass(frozen=True)
 class Space:
-    """A sampler over axes, with constraints; ``n`` is the sample count of random samplers."""
+    """A sampler over axes, with constraints; ``n`` is the sample count of random samplers,
+    the base sample count of ``saltelli`` and the trajectory count of ``morris``; ``levels``
+    the grid levels of ``morris``."""
 
     axes: tuple[Axis, ...]
     sampler: str = "grid"
     n: int = 0
     seed: int = 0
     constraints: tuple[str, ...] = field(default_factory=tuple)
+    levels: int = 4
 
     def __post_init__(self):
         where = "sweep.space"
@@ -102,9 +124,29 @@ class Space:
             raise SpaceError(f"{where}.axes: a parameter appears twice: {names}")
         for i, a in enumerate(self.axes):
             a.check(self.sampler, f"{where}.axes[{i}]")
+            if a.offset_of is None:
+                continue
+            of = next((b for b in self.axes if b.name == a.offset_of and b is not a), None)
+            if of is None:
+                raise SpaceError(f"{where}.axes[{i}].offset_of: {a.offset_of!r} is not another "
+                                 f"axis of the space (axes: {names})")
+            if of.offset_of is not None:
+                raise SpaceError(f"{where}.axes[{i}].offset_of: {a.offset_of!r} is itself an "
+                                 f"offset (of {of.offset_of}); offsets do not chain")
         if self.sampler != "grid" and self.n < 1:
             raise SpaceError(f"{where}.n (sample count) must be >= 1 for sampler "
                              f"{self.sampler}, got {self.n}")
+        if self.sampler in DESIGNS and not self.axes:
+            raise SpaceError(f"{where}.axes is empty: sampler {self.sampler} needs at least one "
+                             f"axis")
+        if self.sampler == "saltelli" and self.n & (self.n - 1):
+            # the Sobol' sequence under Saltelli's scheme is balanced for 2^m base points only
+            raise SpaceError(f"{where}.n must be a power of 2 for sampler saltelli (the balance "
+                             f"of the Sobol' sequence), got {self.n}")
+        if self.sampler == "morris" and (isinstance(self.levels, bool)
+                                         or not isinstance(self.levels, int) or self.levels < 2):
+            raise SpaceError(f"{where}.levels must be an integer >= 2 for sampler morris, "
+                             f"got {self.levels!r}")
         for c in self.constraints:
             _compile_constraint(c)
 
@@ -112,23 +154,53 @@ class Space:
     def names(self) -> tuple[str, ...]:
         return tuple(a.name for a in self.axes)
 
+    def salib_problem(self) -> dict:
+        """The SALib problem of a design: one factor per axis (:attr:`Axis.factor`) on the
+        unit interval, which :meth:`Axis.scale` maps to the axis (log axes: in log)."""
+        return {"num_vars": len(self.axes), "names": [a.factor for a in self.axes],
+                "bounds": [[0.0, 1.0]] * len(self.axes)}
+
+    def unit_design(self) -> np.ndarray:
+        """The samples of a random sampler or design in the unit cube, ``(P, D)``, in the
+        sampler's order: ``saltelli`` ``P = n (D + 2)`` (SALib.sample.sobol, first and total
+        order), ``morris`` ``P = n (D + 1)`` (SALib.sample.morris on ``levels`` levels)."""
+        d = len(self.axes)
+        if self.sampler == "grid":
+            raise SpaceError("sweep.space.sampler: a grid has no unit design")
+        if self.sampler == "uniform":
+            return np.random.default_rng(self.seed).random((self.n, d))
+        if self.sampler == "saltelli":
+            from SALib.sample import sobol
+
+            return sobol.sample(self.salib_problem(), self.n, calc_second_order=False,
+                                scramble=True, seed=self.seed)
+        if self.sampler == "morris":
+            from SALib.sample import morris
+
+            return morris.sample(self.salib_problem(), self.n, num_levels=self.levels,
+                                 seed=self.seed)
+        from scipy.stats import qmc
+
+        engine = (qmc.Sobol(d, scramble=True, seed=self.seed) if self.sampler == "sobol"
+                  else qmc.LatinHypercube(d, seed=self.seed))
+        return engine.random(self.n)
+
     def raw_points(self) -> dict[str, np.ndarray]:
         """All sampled points before the constraints: ``{name: (P,)}``."""
         if not self.axes:
             return {}
         if self.sampler == "grid":
             grids = np.meshgrid(*(a.grid_values() for a in self.axes), indexing="ij")
-            return {a.name: g.ravel() for a, g in zip(self.axes, grids, strict=True)}
-        d = len(self.axes)
-        if self.sampler == "uniform":
-            u = np.random.default_rng(self.seed).random((self.n, d))
+            out = {a.name: g.ravel() for a, g in zip(self.axes, grids, strict=True)}
         else:
-            from scipy.stats import qmc
+            u = self.unit_design()
+            out = {a.name: a.scale(u[:, i]) for i, a in enumerate(self.axes)}
+        # offsets last, from the sampled values of the axes they are offsets of (no chains)
+        return {k: v + out[a.offset_of] if (a := self._axis(k)).offset_of else v
+                for k, v in out.items()}
 
-            engine = (qmc.Sobol(d, scramble=True, seed=self.seed) if self.sampler == "sobol"
-                      else qmc.LatinHypercube(d, seed=self.seed))
-            u = engine.random(self.n)
-        return {a.name: a.scale(u[:, i]) for i, a in enumerate(self.axes)}
+    def _axis(self, name: str) -> Axis:
+        return next(a for a in self.axes if a.name == name)
 
     def points(self, base: Params) -> tuple[dict[str, np.ndarray], dict]:
         """Feasible points and a report ``{"sampled", "feasible", "infeasible", "reasons"}``.
@@ -152,6 +224,12 @@ class Space:
         keep = ~bad
         report = {"sampled": int(n), "feasible": int(keep.sum()), "infeasible": int(bad.sum()),
                   "reasons": {k: v for k, v in reasons.items() if v}}
+        if self.sampler in DESIGNS and bad.any():
+            raise SpaceError(
+                f"sweep.space.sampler={self.sampler}: {report['infeasible']} of {n} design "
+                f"points are infeasible ({report['reasons']}); its estimators need every point "
+                f"in order: narrow the axes, or sample a parameter as another's offset "
+                f"(offset_of)")
         if not keep.any():
             raise SpaceError(f"sweep.space: no feasible point among {n} sampled; "
                              f"reasons: {report['reasons']}")

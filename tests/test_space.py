@@ -61,3 +61,84 @@ def test_no_feasible_point_is_refused():
     space = Space(axes=(Axis("gains.c1", 2.0, 3.0, num=3),))  # all >= c2 = 1.8
     with pytest.raises(SpaceError, match="no feasible point"):
         space.points(Params())
+
+
+# --- the designs of global sensitivity (saltelli, morris): SALib's order, none left out
+
+_GSA_AXES = (Axis("gains.c1", -0.5, 2.0), Axis("gains.c2", 0.6, 3.0, offset_of="gains.c1"),
+             Axis("gains.k_1j", 10.0, 250.0, log=True))
+
+
+def test_saltelli_keeps_salibs_points_in_order_and_the_offset():
+    from SALib.sample import sobol
+
+    space = Space(axes=_GSA_AXES, sampler="saltelli", n=16, seed=3)
+    pts, report = space.points(Params())
+    assert report == {"sampled": 16 * 5, "feasible": 16 * 5, "infeasible": 0, "reasons": {}}
+    u = sobol.sample(space.salib_problem(), 16, calc_second_order=False, seed=3)
+    assert u.shape == (16 * 5, 3)
+    np.testing.assert_array_equal(space.unit_design(), u)
+    assert np.array_equal(pts["gains.c1"], -0.5 + 2.5 * u[:, 0])
+    delta = 0.6 + 2.4 * u[:, 1]
+    assert np.array_equal(pts["gains.c2"], pts["gains.c1"] + delta)  # c2 = c1 + delta
+    assert np.all(pts["gains.c1"] < pts["gains.c2"])
+    log_k = np.log(10.0) + u[:, 2] * (np.log(250.0) - np.log(10.0))  # uniform in log
+    assert np.array_equal(pts["gains.k_1j"], np.exp(log_k))
+    assert pts["gains.k_1j"].min() >= 10.0 and pts["gains.k_1j"].max() <= 250.0
+    # Saltelli's blocks: row 1 + i of each block is row 0 with column i from the last row (B)
+    blocks = u.reshape(16, 5, 3)
+    for i in range(3):
+        other = [j for j in range(3) if j != i]
+        assert np.array_equal(blocks[:, 1 + i, other], blocks[:, 0, other])
+        assert np.array_equal(blocks[:, 1 + i, i], blocks[:, 4, i])
+    assert space.salib_problem()["names"] == ["gains.c1", "gains.c2 - gains.c1", "gains.k_1j"]
+
+
+def test_morris_trajectories_are_one_at_a_time_on_the_levels():
+    from SALib.sample import morris
+
+    space = Space(axes=_GSA_AXES, sampler="morris", n=6, seed=2, levels=4)
+    pts, report = space.points(Params())
+    u = space.unit_design()
+    assert u.shape == (6 * 4, 3) and report["feasible"] == 24
+    np.testing.assert_array_equal(u, morris.sample(space.salib_problem(), 6, num_levels=4,
+                                                   seed=2))
+    assert set(np.round(u.ravel() * 3, 12)) <= {0.0, 1.0, 2.0, 3.0}  # 4 levels
+    steps = np.diff(u.reshape(6, 4, 3), axis=1)
+    assert np.all((steps != 0).sum(axis=-1) == 1)  # each step moves exactly one factor
+    assert np.all(pts["gains.c1"] < pts["gains.c2"])
+
+
+def test_a_design_refuses_infeasible_points_instead_of_leaving_them_out():
+    box = (Axis("gains.c1", -0.5, 2.0), Axis("gains.c2", 0.1, 3.0))  # c1 >= c2 in a corner
+    assert Space(axes=box, sampler="sobol", n=64).points(Params())[1]["infeasible"] > 0
+    for sampler, n in (("saltelli", 16), ("morris", 8)):
+        with pytest.raises(SpaceError, match=f"sampler={sampler}: .* design points are "
+                                             r"infeasible .*offset_of"):
+            Space(axes=box, sampler=sampler, n=n).points(Params())
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(sampler="saltelli", n=12), r"sweep.space.n must be a power of 2 for sampler saltelli"),
+    (dict(sampler="morris", n=4, levels=1), r"sweep.space.levels must be an integer >= 2"),
+    (dict(sampler="saltelli", n=0), r"sweep.space.n \(sample count\) must be >= 1"),
+    (dict(axes=(), sampler="morris", n=4), "sweep.space.axes is empty: sampler morris"),
+    (dict(axes=(Axis("gains.c2", 0.1, 1.0, offset_of="gains.c1"),), sampler="saltelli", n=4),
+     r"sweep.space.axes\[0\].offset_of: 'gains.c1' is not another axis"),
+    (dict(axes=(Axis("gains.c1", 0, 1, offset_of="gains.c1"),), sampler="saltelli", n=4),
+     r"sweep.space.axes\[0\].offset_of: 'gains.c1' is not another axis"),
+    (dict(axes=(Axis("gains.c1", 0, 1), Axis("gains.c2", 0.1, 1, offset_of="gains.c1"),
+                Axis("gains.k_jv", 0.1, 1, offset_of="gains.c2")), sampler="saltelli", n=4),
+     r"sweep.space.axes\[2\].offset_of: 'gains.c2' is itself an offset"),
+])
+def test_bad_designs_are_refused(kwargs, message):
+    with pytest.raises(SpaceError, match=message):
+        Space(**{"axes": _GSA_AXES, **kwargs})
+
+
+def test_an_offset_on_a_grid_shears_it():
+    space = Space(axes=(Axis("gains.c1", 0.0, 1.0, num=3),
+                        Axis("gains.c2", 0.5, 1.0, num=2, offset_of="gains.c1")))
+    pts, report = space.points(Params())
+    assert report["infeasible"] == 0
+    np.testing.assert_array_equal(pts["gains.c2"], [0.5, 1.0, 1.0, 1.5, 1.5, 2.0])

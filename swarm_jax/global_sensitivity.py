@@ -122,6 +122,12 @@ def _groups(df: pd.DataFrame, space: Space, metrics: Sequence[str], by_scenario:
             yield metric, reading, scenarios, part.sort_values("point")["value"].to_numpy()
 
 
+def _rng(seed: int) -> np.random.Generator:
+    # a fresh generator per output: the bootstrap intervals of each are reproducible, and
+    # SALib's Sobol' analysis would not seed itself from seed=0 (it tests ``if seed``)
+    return np.random.default_rng(seed)
+
+
 def _usable(y: np.ndarray) -> bool:
     # no index without every output, nor of an output that does not vary (0 / 0)
     return bool(np.isfinite(y).all() and np.ptp(y) > 0)
@@ -153,8 +159,8 @@ def sobol_indices(df: pd.DataFrame, space: Space,
     rows = []
     for metric, reading, scenarios, y in _groups(df, space, metrics, by_scenario):
         si = (sobol.analyze(space.salib_problem(), y, calc_second_order=False,
-                            num_resamples=num_resamples, conf_level=conf_level, seed=seed)
-              if _usable(y) else None)
+                            num_resamples=num_resamples, conf_level=conf_level,
+                            seed=_rng(seed)) if _usable(y) else None)
         for i in range(len(space.axes)):
             r = _row(metric, reading, scenarios, space, i, y)
             for k in ("S1", "S1_conf", "ST", "ST_conf"):
@@ -182,7 +188,7 @@ def morris_indices(df: pd.DataFrame, space: Space,
     rows = []
     for metric, reading, scenarios, y in _groups(df, space, metrics, by_scenario):
         si = (morris.analyze(space.salib_problem(), x, y, num_resamples=num_resamples,
-                             conf_level=conf_level, num_levels=space.levels, seed=seed)
+                             conf_level=conf_level, num_levels=space.levels, seed=_rng(seed))
               if _usable(y) else None)
         for i in range(len(space.axes)):
             r = _row(metric, reading, scenarios, space, i, y)

@@ -48,6 +48,9 @@ def test_sobol_indices_of_the_ishigami_function():
     np.testing.assert_allclose(si["S1"], ISHIGAMI_S1, atol=0.04)
     np.testing.assert_allclose(si["ST"], ISHIGAMI_ST, atol=0.04)
     assert (si["S1_conf"] > 0).all() and (si["S1_conf"] < 0.1).all()
+    again = G.sobol_indices(_table(space, _ishigami), space, metrics=("formation_error_mean",),
+                            num_resamples=200)
+    pd.testing.assert_frame_equal(again, si, check_exact=True)  # the intervals reproduce
 
 
 def test_morris_of_a_linear_function_through_the_offset():

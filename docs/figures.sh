@@ -2,11 +2,12 @@
 # Every figure and table of the README and docs/, regenerated from the commands that made them.
 #
 #   bash docs/figures.sh            # runs into outputs/figures/, copies the figures to docs/img/
-#   bash docs/figures.sh --quick       # all but the c1 x c2 study
+#   bash docs/figures.sh --quick       # all but the c1 x c2 and global sensitivity studies
 #   bash docs/figures.sh --calibrate   # also reruns swarm-calibrate (about 40 min on 2 cores)
 #
 # Tables are printed (swarm-report) and left in each run directory as report.md; the README and
-# docs quote them. Runs on the CPU; about 10 min on a 2-core machine without --calibrate.
+# docs quote them. Runs on the CPU; about 10 min on a 2-core machine without --calibrate (the
+# global sensitivity studies of docs/sensitivity.md add about 13 min).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=outputs/figures
@@ -47,6 +48,11 @@ swarm-report "$OUT/interpretations_unlimited" | tee "$OUT/interpretations_unlimi
 if [[ "${1:-}" != "--quick" ]]; then
     swarm-sweep sweep=c1_c2_escape hydra.run.dir="$OUT/c1_c2_escape"
     cp "$OUT/c1_c2_escape/heatmap.png" "$IMG/c1_c2_escape_heatmap.png"
+    # global sensitivity of docs/sensitivity.md: Saltelli (49 152 variants, about 11 min) and
+    # Morris (10 240) designs; the script writes its figures to docs/img/ and prints the tables
+    swarm-sweep sweep=global_sensitivity hydra.run.dir="$OUT/global_sensitivity"
+    swarm-sweep sweep=global_sensitivity_morris hydra.run.dir="$OUT/global_sensitivity_morris"
+    python docs/global_sensitivity.py "$OUT/global_sensitivity" "$OUT/global_sensitivity_morris"
 fi
 
 # the search answers of docs/search.md, under the calibrated limits

@@ -642,6 +642,7 @@ def space_of(sp: dict):
 
 def study(cfg):
     """Validate and convert a composed ``swarm-sweep`` config into a :class:`Study`."""
+    from swarm_jax.space import DESIGNS
     from swarm_jax.sweep import Study, scenario_set
 
     s = cfg.sweep
@@ -651,6 +652,8 @@ def study(cfg):
         raise ConfigError("sim.record_every must be 0 in a sweep (metrics only, no trajectories)")
     base = params(cfg.gains, cfg.sim, cfg.metric)
     space = space_of(_plain(s.space))
+    if space.sampler in DESIGNS:  # a design is run whole or refused, here before anything
+        space.points(base)
     for i, a in enumerate(space.axes):  # every point lies within its axis' ends or values
         ends = [v for v in (a.values or (a.low, a.high)) if v is not None]
         if a.name in PARAM_NAMES and ends:

@@ -127,6 +127,27 @@ def test_the_study_configs_are_designs_with_c1_below_c2(name, points, scenarios)
     assert space.axes == C.space_of(_sweep("global_sensitivity")["space"]).axes
 
 
+@pytest.mark.parametrize("override, message", [
+    ("sweep.space.axes.1.offset_of=null",
+     "sweep.space.sampler=saltelli: 10 of 48 design points are infeasible ({'gains.c1 must be "
+     "< gains.c2 (eq. 20)': 10})"),
+    ("sweep.space.n=12", "sweep.space.n must be a power of 2 for sampler saltelli"),
+    ("sweep.space.axes.1.offset_of=gains.k_jv",
+     "sweep.space.axes[1].offset_of: 'gains.k_jv' is not another axis of the space"),
+])
+def test_a_bad_design_study_is_refused_before_it_runs(override, message):
+    import re
+
+    from swarm_jax.space import SpaceError
+
+    C.register_sweep_configs()
+    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
+        cfg = compose(config_name="swarm_sweep",
+                      overrides=["sweep=global_sensitivity_ci", override])
+    with pytest.raises(SpaceError, match="^" + re.escape(message)):
+        C.study(cfg)
+
+
 def test_the_space_is_read_back_from_a_study_manifest(tmp_path):
     import json
 

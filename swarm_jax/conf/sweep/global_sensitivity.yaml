@@ -3,7 +3,7 @@
 # rotational constants of eq. (20) and the link gains of eq. (24): a Saltelli design
 # (SALib.sample.sobol, first and total order) of n = 128 base samples over D = 4 factors,
 # n (D + 2) = 768 points, on the default study's scenarios (the paper's U-trap and 63 random
-# U-traps) under the default reading and limits: 49,152 variants, about 10 minutes on a loaded
+# U-traps) under the default reading and limits: 49,152 variants, about 11 minutes on a loaded
 # 2-core CPU. c2 is sampled as c1 + delta (offset_of), so that every point keeps c1 < c2
 # (eq. 20); its indices are those of delta = c2 - c1. Analysed by swarm_jax.global_sensitivity
 # (notebooks/sensitivity_maps.ipynb, docs/sensitivity.md).

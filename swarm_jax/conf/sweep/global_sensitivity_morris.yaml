@@ -1,7 +1,8 @@
 # @package _global_
 # Morris screening of the global_sensitivity study's factors (same axes, scenarios, reading):
 # n = 32 one-at-a-time trajectories (SALib.sample.morris) on a 4-level grid, n (D + 1) = 160
-# points, 10,240 variants. Analysed by swarm_jax.global_sensitivity.morris_indices.
+# points, 10,240 variants (under 2 minutes on a loaded 2-core CPU). Analysed by
+# swarm_jax.global_sensitivity.morris_indices (docs/sensitivity.md).
 sweep:
   name: global_sensitivity_morris
   description: Morris design over c1, c2 - c1, k_1j, k_2j; paper U-trap + 63 random U-traps

@@ -1,5 +1,6 @@
 """Search: objectives, Pareto front, strategies on a tiny problem, refusals, the CLI outputs."""
 
+import importlib.util
 import subprocess
 import sys
 
@@ -18,7 +19,7 @@ from swarm_jax.search.problem import (
     SearchError,
     make_population_evaluator,
 )
-from swarm_jax.search.strategies import Strategy, run_search
+from swarm_jax.search.strategies import EVOSAX_MISSING, Strategy, run_search
 from swarm_jax.space import Axis
 
 SIM = SimOptions(n_steps=100, metric_every=10)
@@ -146,6 +147,46 @@ def test_refusals_before_compute(problem):
         run_search(problem, Strategy("cmaes"), 64)
 
 
+needs_evosax = pytest.mark.skipif(importlib.util.find_spec("evosax") is None,
+                                  reason="evosax is the `search` extra: pip install -e '.[search]'")
+
+
+@needs_evosax
+@pytest.mark.parametrize("algorithm", ["CMA_ES", "SNES"])
+def test_evosax_spends_the_budget_exactly_and_repeats_bit_for_bit(problem, algorithm):
+    strategy = Strategy("evosax", algorithm=algorithm, population=8, sigma=0.3, seed=3)
+    hist = run_search(problem, strategy, 24)
+    assert hist.evaluations == 24 and len(hist.batches) == 3  # three generations of 8
+    df = hist.frame()
+    feas = df[df["feasible"]]
+    assert (feas["gains.c1"] < 1.8).all()  # resampled to c1 < c2, never simulated otherwise
+    assert feas["gains.k_2j"].between(0.1, 10.0).all()
+    assert np.isfinite(feas["objective"]).all()
+    assert df.groupby("round")["gains.c1"].std().min() > 0  # a spread population each round
+    again = run_search(problem, strategy, 24).frame()
+    cols = ["round", "evaluation", "gains.k_2j", "gains.c1", "objective", "feasible"]
+    assert np.array_equal(df[cols].to_numpy(float), again[cols].to_numpy(float))
+    other = run_search(problem, Strategy("evosax", algorithm=algorithm, population=8,
+                                         sigma=0.3, seed=4), 24).frame()
+    assert not np.array_equal(df["gains.c1"].to_numpy(), other["gains.c1"].to_numpy())
+
+
+def test_evosax_refusals_in_one_line(problem, monkeypatch):
+    with pytest.raises(SearchError) as e:
+        run_search(problem, Strategy("evosax", algorithm="CMAES"), 64)
+    assert str(e.value) == ("search.algorithm must be one of ['CMA_ES', 'Sep_CMA_ES', 'SNES', "
+                            "'xNES', 'MA_ES', 'CR_FM_NES', 'SimpleES'], got 'CMAES'")
+    with pytest.raises(SearchError, match="budget=24 is below the minimum of strategy 'evosax'"):
+        run_search(problem, Strategy("evosax", population=16), 24)
+    from swarm_jax.search import strategies as St
+
+    monkeypatch.setattr(St.importlib.util, "find_spec", lambda name: None)  # evosax missing
+    with pytest.raises(SearchError) as e:
+        run_search(problem, Strategy("evosax"), 64)
+    assert str(e.value) == EVOSAX_MISSING and "\n" not in EVOSAX_MISSING
+    assert "pip install -e '.[search]'" in EVOSAX_MISSING
+
+
 def _compose(name, overrides):
     GlobalHydra.instance().clear()
     from swarm_jax.search.config import register_search_configs
@@ -169,7 +210,7 @@ def test_heldout_must_differ_from_train():
     for name in ("swarm_search", "search_trial"):  # every strategy file and the trial compose
         cfg = _compose(name, [])
         assert cfg.space.axes[0].name == "gains.c1"
-    for s in ("grid", "random", "sobol", "es", "optax", "es_grad"):
+    for s in ("grid", "random", "sobol", "es", "evosax", "optax", "es_grad"):
         assert _compose("swarm_search", [f"search={s}"]).search.name == s
 
 

@@ -9,6 +9,18 @@ strategy and Optuna on one figure) and ``DIR/optuna/`` (the sweeper's multirun d
 Wall times include compilation (Optuna's include starting the process: that is what a user
 waits for). An Optuna trial on an infeasible point (``c1 >= c2``) is charged to its budget and
 scores ``infeasible_value``; the in-graph strategies reject such points without charging them.
+
+A strategy is a file of the ``search`` group, or ``LABEL=FILE`` to run one file twice with
+different settings (``--strategy-override LABEL:KEY=VALUE``). With ``--seeds 0,1,2,3,4`` every
+strategy runs once per seed (``search.seed``) instead, with no Optuna and no held-out report:
+
+    python -m swarm_jax.search.compare --study u_trap_c1c2 --budget 128 --seeds 0,1,2,3,4 \
+        --strategies es,cma_es=evosax,snes=evosax --strategy-override snes:search.algorithm=SNES
+
+writes ``DIR/seeds.csv`` (one row per run), ``DIR/seeds_curves.csv`` (best objective so far
+after each evaluation of each run), ``DIR/seeds.md`` (per strategy: median, min and max over
+the seeds of the best objective after a quarter, half and all of the budget; median wall time)
+and ``DIR/seeds_convergence.png`` (the median and the min-max band against evaluations).
 """
 
 from __future__ import annotations
@@ -29,7 +41,8 @@ from hydra.core.global_hydra import GlobalHydra
 
 from swarm_jax.config import CONFIG_DIR
 from swarm_jax.search import config as SC
-from swarm_jax.search.strategies import STRATEGIES, run_search
+from swarm_jax.search.problem import SearchError
+from swarm_jax.search.strategies import STRATEGIES, check_budget, run_search
 
 
 def _compose(name: str, overrides: list[str]):
@@ -69,6 +82,69 @@ def markdown(df: pd.DataFrame) -> str:
     return table(df, ".4g", missing="nan") + "\n"
 
 
+def parse_strategies(text: str) -> list[tuple[str, str]]:
+    """``"es,cma=evosax"`` -> ``[("es", "es"), ("cma", "evosax")]``: (label, search file)."""
+    out = []
+    for item in (s for s in text.split(",") if s):
+        label, _, name = item.partition("=")
+        out.append((label, name or label))
+    labels = [lb for lb, _ in out]
+    if len(set(labels)) != len(labels):
+        raise SystemExit(f"error: --strategies: a label appears twice in {labels}")
+    return out
+
+
+def best_so_far(hist) -> np.ndarray:
+    """``(evaluations,)``: the best objective among the first ``e`` feasible evaluations, in
+    the order the search made them (``inf`` until a finite one)."""
+    df = hist.frame()
+    feas = df[df["feasible"]].sort_values("evaluation")
+    return np.minimum.accumulate(feas["objective"].to_numpy(float))
+
+
+def seed_study(problem, specs: list[tuple[str, object]], seeds: list[int], budget: int,
+               log=print) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Every (label, :class:`Strategy`) once per seed at ``budget``; returns (one row per
+    run, the best-so-far curves: label, seed, evaluation, best_objective)."""
+    runs, curves = [], []
+    for label, strat in specs:
+        for seed in seeds:
+            st = dataclasses.replace(strat, seed=int(seed))
+            t0 = time.perf_counter()
+            hist = run_search(problem, st, budget)
+            wall = time.perf_counter() - t0
+            c = best_so_far(hist)
+            runs.append({"strategy": label, "seed": int(seed), "evaluations": hist.evaluations,
+                         "rejected": hist.infeasible, "best_objective": float(c[-1]),
+                         "wall_seconds": wall})
+            curves.append(pd.DataFrame({"strategy": label, "seed": int(seed),
+                                        "evaluation": np.arange(1, len(c) + 1),
+                                        "best_objective": c}))
+            log(f"{label} seed {seed}: {hist.evaluations} evaluations, best {c[-1]:.5g}, "
+                f"{wall:.1f} s")
+    return pd.DataFrame(runs), pd.concat(curves, ignore_index=True)
+
+
+def seed_summary(runs: pd.DataFrame, curves: pd.DataFrame, budget: int) -> pd.DataFrame:
+    """Per strategy: median, min and max over the seeds of the best objective after a
+    quarter, half and all of ``budget`` evaluations; evaluations spent; median wall time."""
+    rows = []
+    for label, g in runs.groupby("strategy", sort=False):
+        c = curves[curves["strategy"] == label]
+        row = {"strategy": label, "seeds": len(g), "evaluations (min)": int(g["evaluations"].min()),
+               "rejected (total)": int(g["rejected"].sum())}
+        for e in (budget // 4, budget // 2):
+            at = c[c["evaluation"] == e]["best_objective"]
+            row[f"J@{e} median"] = float(at.median())
+        final = g["best_objective"]
+        row[f"J@{budget} median"] = float(final.median())
+        row[f"J@{budget} min"] = float(final.min())
+        row[f"J@{budget} max"] = float(final.max())
+        row["wall s median"] = float(g["wall_seconds"].median())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def main(argv=None) -> pd.DataFrame:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", default="u_trap_c1c2")
@@ -78,7 +154,9 @@ def main(argv=None) -> pd.DataFrame:
     ap.add_argument("--override", action="append", default=[],
                     help="extra override for every run, e.g. sim.n_steps=4000")
     ap.add_argument("--strategy-override", action="append", default=[],
-                    help="NAME:KEY=VALUE for one strategy, e.g. grid:search.grid_num=4")
+                    help="LABEL:KEY=VALUE for one strategy, e.g. grid:search.grid_num=4")
+    ap.add_argument("--seeds", default="",
+                    help="comma-separated search.seed values: every strategy once per seed")
     args = ap.parse_args(argv)
     out = args.out / args.study
     out.mkdir(parents=True, exist_ok=True)
@@ -86,16 +164,39 @@ def main(argv=None) -> pd.DataFrame:
     for item in args.strategy_override:
         name, _, ov = item.partition(":")
         per.setdefault(name, []).append(ov)
-    names = [s for s in args.strategies.split(",") if s]
+    specs = parse_strategies(args.strategies)
+    names = [label for label, _ in specs]
     base_over = [f"search_study={args.study}", f"budget={args.budget}", *args.override]
     built = SC.build(_compose("swarm_search", base_over))
     problem = built.problem
-    rows, conv, bests = [], [], []
-    for name in names:
-        if name == "optuna":
+    strategies = {}
+    for label, file in specs:
+        if file == "optuna":
             continue
-        cfg = _compose("swarm_search", [*base_over, f"search={name}", *per.get(name, [])])
-        strat = SC.strategy(cfg.search)
+        cfg = _compose("swarm_search", [*base_over, f"search={file}", *per.get(label, [])])
+        strategies[label] = SC.strategy(cfg.search)
+        try:  # every strategy's settings before the first run
+            check_budget(strategies[label], problem.dim, args.budget)
+        except SearchError as e:
+            raise SystemExit(f"error: {label}: {e}") from None
+    if args.seeds:
+        seeds = [int(s) for s in args.seeds.split(",") if s]
+        if "optuna" in names:
+            print("--seeds: Optuna is not run (one sweeper process per seed is too slow)")
+        runs, curves = seed_study(problem, list(strategies.items()), seeds, args.budget)
+        summary = seed_summary(runs, curves, args.budget)
+        runs.to_csv(out / "seeds.csv", index=False)
+        curves.to_csv(out / "seeds_curves.csv", index=False)
+        (out / "seeds.md").write_text(markdown(summary))
+        from swarm_jax.search import plots
+
+        fig = plots.plot_seed_convergence(
+            curves, f"{args.study}: budget {args.budget}, {len(seeds)} seeds")
+        fig.savefig(out / "seeds_convergence.png", bbox_inches="tight")
+        print(summary.to_string(index=False))
+        return summary
+    rows, conv, bests = [], [], []
+    for name, strat in strategies.items():
         t0 = time.perf_counter()
         hist = run_search(problem, strat, args.budget, log=print)
         wall = time.perf_counter() - t0
@@ -116,10 +217,9 @@ def main(argv=None) -> pd.DataFrame:
 
         tr = make_population_evaluator(problem, 1)(x[None])
         bests.append(x)
-        best_so_far = np.minimum.accumulate(values)
         conv.append(pd.DataFrame({"strategy": "optuna", "round": np.arange(len(values)),
                                   "evaluations": np.arange(1, len(values) + 1),
-                                  "best_objective": best_so_far}))
+                                  "best_objective": np.minimum.accumulate(values)}))
         rows.append({"strategy": "optuna (hydra sweeper, TPE)", "evaluations": len(values),
                      "rejected": int(sum(v >= 10.0 for v in values)), "best_objective": value,
                      "train_escape_rate": float(tr["escape_rate"][0]),

@@ -42,6 +42,7 @@ class StrategyConfig:
     optimizer: str = "adam"
     learning_rate: float = 0.05
     directions: int = 4
+    algorithm: str = "CMA_ES"
     seed: int = 0
 
 

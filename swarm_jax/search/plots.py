@@ -50,3 +50,22 @@ def plot_convergence(conv: pd.DataFrame, title: str = ""):
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=9)
     return fig
+
+
+def plot_seed_convergence(curves: pd.DataFrame, title: str = ""):
+    """Median over seeds of the best objective so far against evaluations, the min-max band
+    shaded; ``curves``: strategy, seed, evaluation, best_objective (one row per evaluation)."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for i, (name, g) in enumerate(curves.groupby("strategy", sort=False)):
+        y = g.pivot(index="evaluation", columns="seed", values="best_objective")
+        y = y.where(np.isfinite(y))
+        n = y.shape[1]
+        ax.plot(y.index, y.median(axis=1), c=f"C{i}", label=f"{name} (median of {n})")
+        ax.fill_between(y.index, y.min(axis=1), y.max(axis=1), color=f"C{i}", alpha=0.2,
+                        lw=0)
+    ax.set_xlabel("evaluations (points x all training scenarios)")
+    ax.set_ylabel("best scalarised objective so far (lower is better)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=9)
+    return fig

@@ -12,6 +12,11 @@ evaluations, one evaluation being one feasible parameter point run over every tr
   ``m + sigma * z`` per generation, the best ``elite_fraction`` recombined with log-rank weights
   into the new mean, the per-axis step set from their spread (smoothed by half, floored at
   0.01). Minimum: two generations.
+* ``evosax``: an evolution strategy of the evosax library (``algorithm``: ``CMA_ES``,
+  ``Sep_CMA_ES``, ``SNES``, ...; the ``search`` extra), ``population`` samples per generation
+  from its ask/tell interface, started at the centre of the cube with step ``sigma``, seeded
+  with ``jax.random.key(seed)``. Its rank-based fitness shaping ranks rejected and diverged
+  points (objective ``inf``) last. Minimum: two generations.
 * ``optax``: gradient descent with an optax optimiser on the smooth surrogate loss of
   :func:`~swarm_jax.search.problem.make_surrogate_gradient`, multi-start: ``population`` starts
   (a Sobol design) optimised side by side in one batch. Minimum: two steps.
@@ -21,14 +26,17 @@ evaluations, one evaluation being one feasible parameter point run over every tr
   (2 sigma directions)``; ``population`` starts. Minimum: two steps.
 
 Constraints: points are clipped to the box (a projection). For ``random``/``sobol`` infeasible
-samples (``c1 >= c2`` ...) are rejected and more are drawn; ``es`` resamples them up to 10 times,
-then rejects them (objective ``inf``, not charged to the budget); ``grid`` rejects them (its
-grid keeps a fixed shape); gradient steps that land outside the feasible set are halved back
-towards the previous (feasible) point up to 8 times, else the point stays.
+samples (``c1 >= c2`` ...) are rejected and more are drawn; ``es`` and ``evosax`` resample them
+(from the same distribution) up to 10 times, then reject them (objective ``inf``, not charged
+to the budget); ``grid`` rejects them (its grid keeps a fixed shape); gradient steps that land
+outside the feasible set are halved back towards the previous (feasible) point up to 8 times,
+else the point stays.
 """
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -47,8 +55,14 @@ from swarm_jax.search.problem import (
 )
 from swarm_jax.space import Axis, Space
 
-STRATEGIES: tuple[str, ...] = ("grid", "random", "sobol", "es", "optax", "es_grad")
+STRATEGIES: tuple[str, ...] = ("grid", "random", "sobol", "es", "evosax", "optax", "es_grad")
 OPTIMIZERS: tuple[str, ...] = ("adam", "sgd", "adabelief", "rmsprop")
+#: evosax algorithms built from (population, solution) alone, with an initial step ``std_init``
+#: and rank-based fitness shaping (an ``inf`` objective ranks last). Not LM_MA_ES: in 2 to 3
+#: dimensions its memory rates exceed 1 (c_c[0] = 4) and its second generation is NaN.
+EVOSAX_ALGORITHMS: tuple[str, ...] = ("CMA_ES", "Sep_CMA_ES", "SNES", "xNES", "MA_ES",
+                                      "CR_FM_NES", "SimpleES")
+EVOSAX_MISSING = "search=evosax needs evosax, the `search` extra: pip install -e '.[search]'"
 
 
 @dataclass(frozen=True)
@@ -64,6 +78,7 @@ class Strategy:
     optimizer: str = "adam"  # optax, es_grad
     learning_rate: float = 0.05  # optax, es_grad (unit cube per step)
     directions: int = 4  # es_grad: antithetic pairs per start
+    algorithm: str = "CMA_ES"  # evosax: one of EVOSAX_ALGORITHMS
     seed: int = 0
 
     def check(self, dim: int) -> None:
@@ -80,8 +95,15 @@ class Strategy:
             raise SearchError(f"{w}.sigma must be > 0, got {self.sigma}")
         if not 0 < self.elite_fraction <= 1:
             raise SearchError(f"{w}.elite_fraction must be in (0, 1], got {self.elite_fraction}")
-        if self.name == "es" and self.population < 2:
-            raise SearchError(f"{w}.population must be >= 2 for es, got {self.population}")
+        if self.name in ("es", "evosax") and self.population < 2:
+            raise SearchError(f"{w}.population must be >= 2 for {self.name}, "
+                              f"got {self.population}")
+        if self.name == "evosax":
+            if self.algorithm not in EVOSAX_ALGORITHMS:
+                raise SearchError(f"{w}.algorithm must be one of {list(EVOSAX_ALGORITHMS)}, "
+                                  f"got {self.algorithm!r}")
+            if importlib.util.find_spec("evosax") is None:
+                raise SearchError(EVOSAX_MISSING)
         if self.optimizer not in OPTIMIZERS:
             raise SearchError(f"{w}.optimizer must be one of {list(OPTIMIZERS)}, "
                               f"got {self.optimizer!r}")
@@ -244,6 +266,49 @@ def _es(problem, strategy, budget, evaluate, hist):
         r += 1
 
 
+@functools.lru_cache(maxsize=16)
+def _evosax_algorithm(name: str, population: int, dim: int):
+    """One instance per (algorithm, population, dim): its jitted ask/tell are keyed on the
+    instance, so a new instance per search would compile them again."""
+    import jax.numpy as jnp
+    from evosax.algorithms import algorithms
+
+    return algorithms[name](population_size=population, solution=jnp.zeros(dim))
+
+
+def _evosax(problem, strategy, budget, evaluate, hist):
+    import jax
+    import jax.numpy as jnp
+
+    k, lam = problem.dim, strategy.population
+    es = _evosax_algorithm(strategy.algorithm, lam, k)
+    params = es.default_params.replace(std_init=jnp.asarray(strategy.sigma))
+    key, sub = jax.random.split(jax.random.key(strategy.seed))
+    state = es.init(sub, jnp.full(k, 0.5), params)
+    r = 0
+    while hist.evaluations + lam <= budget:
+        key, sub = jax.random.split(key)
+        x, state = es.ask(sub, state, params)
+        # float32, as tell sees them: the evaluated points are the told points exactly
+        u = np.clip(np.asarray(x, np.float32), 0.0, 1.0)
+        for _ in range(10):  # resample infeasible samples from the same distribution
+            bad = ~_feasible_u(problem, u)
+            if not bad.any():
+                break
+            key, sub = jax.random.split(key)
+            x, _ = es.ask(sub, state, params)
+            u[bad] = np.clip(np.asarray(x, np.float32), 0.0, 1.0)[bad]
+        ud = u.astype(float)
+        obj = evaluate(problem.from_unit(ud))
+        hist.add(r, problem.from_unit(ud), obj)
+        fit = np.asarray(obj["objective"], np.float32)
+        if not np.isfinite(fit).any():
+            break  # a whole generation rejected or diverged (as es)
+        key, sub = jax.random.split(key)
+        state, _ = es.tell(sub, jnp.asarray(u), jnp.asarray(fit), state, params)
+        r += 1
+
+
 def _optimizer(strategy):
     import optax
 
@@ -341,6 +406,8 @@ def run_search(problem: Problem, strategy: Strategy, budget: int,
                     "uniform" if strategy.name == "random" else "sobol")
         elif strategy.name == "es":
             _es(problem, strategy, budget, evaluate, hist)
+        elif strategy.name == "evosax":
+            _evosax(problem, strategy, budget, evaluate, hist)
         else:
             _es_grad(problem, strategy, budget, evaluate, hist)
     if log is not None:

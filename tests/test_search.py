@@ -169,15 +169,16 @@ def test_evosax_spends_the_budget_exactly_and_repeats_bit_for_bit(problem, algor
     other = run_search(problem, Strategy("evosax", algorithm=algorithm, population=8,
                                          sigma=0.3, seed=4), 24).frame()
     assert not np.array_equal(df["gains.c1"].to_numpy(), other["gains.c1"].to_numpy())
+    with pytest.raises(SearchError, match="budget=24 is below the minimum of strategy 'evosax'"):
+        run_search(problem, Strategy("evosax", algorithm=algorithm, population=16), 24)
 
 
 def test_evosax_refusals_in_one_line(problem, monkeypatch):
+    """Before any compute, with or without evosax installed."""
     with pytest.raises(SearchError) as e:
         run_search(problem, Strategy("evosax", algorithm="CMAES"), 64)
     assert str(e.value) == ("search.algorithm must be one of ['CMA_ES', 'Sep_CMA_ES', 'SNES', "
                             "'xNES', 'MA_ES', 'CR_FM_NES', 'SimpleES'], got 'CMAES'")
-    with pytest.raises(SearchError, match="budget=24 is below the minimum of strategy 'evosax'"):
-        run_search(problem, Strategy("evosax", population=16), 24)
     from swarm_jax.search import strategies as St
 
     monkeypatch.setattr(St.importlib.util, "find_spec", lambda name: None)  # evosax missing
@@ -290,3 +291,49 @@ def test_diverged_points_rank_last_and_never_stop_a_search(problem):
         assert np.isfinite(best["objective"]) and best["diverged"] == 0, name
         order = rank(df["objective"].to_numpy())
         assert not np.isfinite(df["objective"].to_numpy()[order[-1]])
+
+
+@needs_evosax
+def test_evosax_meets_diverged_points_and_still_finds_a_finite_best(problem):
+    """The stand-in evaluator of the test above (half of the box diverges): evosax's
+    rank-based shaping ranks ``inf`` last, so the search goes on and its best is finite."""
+    from swarm_jax.search import strategies as St
+
+    def fake(x):
+        u = problem.to_unit(x)
+        bad = u[:, 0] > 0.5
+        return {"objective": np.where(bad, np.inf, (u[:, 0] - 0.3) ** 2 + (u[:, 1] - 0.2) ** 2),
+                "escape_rate": np.ones(len(x)), "formation_error": np.full(len(x), np.nan),
+                "time_to_target": np.full(len(x), np.nan), "collision_rate": np.zeros(len(x)),
+                "diverged": bad.astype(float), "feasible": problem.feasible(x)}
+
+    hist = St.History("evosax", problem.names)
+    St._evosax(problem, Strategy("evosax", population=8, sigma=0.2), 64, fake, hist)
+    df = hist.frame()
+    assert hist.evaluations == 64 and (df["diverged"] > 0).any()
+    assert np.isfinite(hist.best()["objective"])
+    conv = hist.convergence()["best_objective"].to_numpy()
+    assert conv[-1] < conv[0]  # it improved after meeting diverged points
+
+
+def test_seed_summary_reads_the_curves_at_quarter_half_and_full_budget():
+    import pandas as pd
+
+    from swarm_jax.search.compare import best_after, seed_summary
+
+    curves = pd.DataFrame({"strategy": ["a"] * 4 + ["a"] * 3 + ["b"] * 4,
+                           "seed": [0] * 4 + [1] * 3 + [0] * 4,
+                           "evaluations": [2, 4, 6, 8, 2, 4, 7, 2, 4, 6, 8],
+                           "best_objective": [5.0, 4.0, 3.0, 1.0, 6.0, 2.0, 2.0,
+                                              np.inf, 3.0, 3.0, 3.0]})
+    runs = pd.DataFrame({"strategy": ["a", "a", "b"], "seed": [0, 1, 0],
+                         "evaluations": [8, 7, 8], "rejected": [0, 1, 0],
+                         "best_objective": [1.0, 2.0, 3.0], "wall_seconds": [1.0, 3.0, 2.0]})
+    b = best_after(curves, 3)
+    assert b[("a", 0)] == 5.0 and b[("a", 1)] == 6.0 and np.isinf(b[("b", 0)])
+    got = seed_summary(runs, curves, 8).set_index("strategy")
+    assert got.loc["a", "J@2 median"] == 5.5 and got.loc["a", "J@4 median"] == 3.0
+    assert got.loc["a", "J@8 min"] == 1.0 and got.loc["a", "J@8 max"] == 2.0
+    assert got.loc["a", "evaluations (min)"] == 7 and got.loc["a", "rejected (total)"] == 1
+    assert np.isinf(got.loc["b", "J@2 median"]) and got.loc["b", "wall s median"] == 2.0
+    assert got.loc["a", "best of all (seeds)"] == 2 and got.loc["b", "best of all (seeds)"] == 0

@@ -18,9 +18,10 @@ strategy runs once per seed (``search.seed``) instead, with no Optuna and no hel
         --strategies es,cma_es=evosax,snes=evosax --strategy-override snes:search.algorithm=SNES
 
 writes ``DIR/seeds.csv`` (one row per run), ``DIR/seeds_curves.csv`` (best objective so far
-after each evaluation of each run), ``DIR/seeds.md`` (per strategy: median, min and max over
+after each compiled call of each run), ``DIR/seeds.md`` (per strategy: median, min and max over
 the seeds of the best objective after a quarter, half and all of the budget; median wall time)
-and ``DIR/seeds_convergence.png`` (the median and the min-max band against evaluations).
+and ``DIR/seeds_convergence.png`` (the median and the min-max band of the excess over the best
+objective of all runs, against evaluations).
 """
 
 from __future__ import annotations
@@ -75,11 +76,11 @@ def run_optuna(study: str, budget: int, axes, out: Path, extra: list[str], seed:
     return float(res["best_value"]), res["best_params"], wall, values
 
 
-def markdown(df: pd.DataFrame) -> str:
-    """A Markdown table (:func:`swarm_jax.results.markdown`), floats to 4 significant digits."""
+def markdown(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
+    """A Markdown table (:func:`swarm_jax.results.markdown`), floats in ``floatfmt``."""
     from swarm_jax.results import markdown as table
 
-    return table(df, ".4g", missing="nan") + "\n"
+    return table(df, floatfmt, missing="nan") + "\n"
 
 
 def parse_strategies(text: str) -> list[tuple[str, str]]:
@@ -94,18 +95,11 @@ def parse_strategies(text: str) -> list[tuple[str, str]]:
     return out
 
 
-def best_so_far(hist) -> np.ndarray:
-    """``(evaluations,)``: the best objective among the first ``e`` feasible evaluations, in
-    the order the search made them (``inf`` until a finite one)."""
-    df = hist.frame()
-    feas = df[df["feasible"]].sort_values("evaluation")
-    return np.minimum.accumulate(feas["objective"].to_numpy(float))
-
-
 def seed_study(problem, specs: list[tuple[str, object]], seeds: list[int], budget: int,
                log=print) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Every (label, :class:`Strategy`) once per seed at ``budget``; returns (one row per
-    run, the best-so-far curves: label, seed, evaluation, best_objective)."""
+    run, the best-so-far curves: strategy, seed, evaluations, best_objective, one row per
+    compiled call: the points of one call are evaluated together, so no order among them)."""
     runs, curves = [], []
     for label, strat in specs:
         for seed in seeds:
@@ -113,33 +107,45 @@ def seed_study(problem, specs: list[tuple[str, object]], seeds: list[int], budge
             t0 = time.perf_counter()
             hist = run_search(problem, st, budget)
             wall = time.perf_counter() - t0
-            c = best_so_far(hist)
+            c = hist.convergence()[["evaluations", "best_objective"]]
+            best = float(c["best_objective"].iloc[-1])
             runs.append({"strategy": label, "seed": int(seed), "evaluations": hist.evaluations,
-                         "rejected": hist.infeasible, "best_objective": float(c[-1]),
+                         "rejected": hist.infeasible, "best_objective": best,
                          "wall_seconds": wall})
-            curves.append(pd.DataFrame({"strategy": label, "seed": int(seed),
-                                        "evaluation": np.arange(1, len(c) + 1),
-                                        "best_objective": c}))
-            log(f"{label} seed {seed}: {hist.evaluations} evaluations, best {c[-1]:.5g}, "
+            curves.append(c.assign(strategy=label, seed=int(seed)))
+            log(f"{label} seed {seed}: {hist.evaluations} evaluations, best {best:.6g}, "
                 f"{wall:.1f} s")
-    return pd.DataFrame(runs), pd.concat(curves, ignore_index=True)
+    curves = pd.concat(curves, ignore_index=True)
+    return pd.DataFrame(runs), curves[["strategy", "seed", "evaluations", "best_objective"]]
+
+
+def best_after(curves: pd.DataFrame, evaluations: int) -> pd.Series:
+    """Per (strategy, seed): the best objective after the last call that ends at or before
+    ``evaluations`` (``inf`` if none does)."""
+    c = curves[curves["evaluations"] <= evaluations]
+    out = c.groupby(["strategy", "seed"], sort=False)["best_objective"].min()
+    full = curves.groupby(["strategy", "seed"], sort=False)["best_objective"].min()
+    return out.reindex(full.index, fill_value=np.inf)
 
 
 def seed_summary(runs: pd.DataFrame, curves: pd.DataFrame, budget: int) -> pd.DataFrame:
     """Per strategy: median, min and max over the seeds of the best objective after a
-    quarter, half and all of ``budget`` evaluations; evaluations spent; median wall time."""
+    quarter, half and all of ``budget`` evaluations; evaluations spent; on how many seeds it
+    ended lowest of all strategies (ties to the first listed); median wall time."""
     rows = []
+    at = {e: best_after(curves, e) for e in (budget // 4, budget // 2)}
+    final = runs.pivot(index="seed", columns="strategy", values="best_objective")
+    winner = final.idxmin(axis=1)  # per seed, the strategy with the lowest final objective
     for label, g in runs.groupby("strategy", sort=False):
-        c = curves[curves["strategy"] == label]
         row = {"strategy": label, "seeds": len(g), "evaluations (min)": int(g["evaluations"].min()),
                "rejected (total)": int(g["rejected"].sum())}
-        for e in (budget // 4, budget // 2):
-            at = c[c["evaluation"] == e]["best_objective"]
-            row[f"J@{e} median"] = float(at.median())
-        final = g["best_objective"]
-        row[f"J@{budget} median"] = float(final.median())
-        row[f"J@{budget} min"] = float(final.min())
-        row[f"J@{budget} max"] = float(final.max())
+        for e, b in at.items():
+            row[f"J@{e} median"] = float(b[label].median())
+        ends = g["best_objective"]
+        row[f"J@{budget} median"] = float(ends.median())
+        row[f"J@{budget} min"] = float(ends.min())
+        row[f"J@{budget} max"] = float(ends.max())
+        row["best of all (seeds)"] = int((winner == label).sum())
         row["wall s median"] = float(g["wall_seconds"].median())
         rows.append(row)
     return pd.DataFrame(rows)
@@ -187,7 +193,7 @@ def main(argv=None) -> pd.DataFrame:
         summary = seed_summary(runs, curves, args.budget)
         runs.to_csv(out / "seeds.csv", index=False)
         curves.to_csv(out / "seeds_curves.csv", index=False)
-        (out / "seeds.md").write_text(markdown(summary))
+        (out / "seeds.md").write_text(markdown(summary, ".6g"))  # they differ by 1e-4
         from swarm_jax.search import plots
 
         fig = plots.plot_seed_convergence(

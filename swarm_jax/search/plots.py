@@ -53,18 +53,24 @@ def plot_convergence(conv: pd.DataFrame, title: str = ""):
 
 
 def plot_seed_convergence(curves: pd.DataFrame, title: str = ""):
-    """Median over seeds of the best objective so far against evaluations, the min-max band
-    shaded; ``curves``: strategy, seed, evaluation, best_objective (one row per evaluation)."""
+    """Best objective so far minus the best of all runs, against evaluations: the median over
+    seeds and the min-max band per strategy. ``curves``: strategy, seed, evaluations,
+    best_objective (one row per compiled call, a marker at each). The y axis is
+    linear below 1e-5 and logarithmic above, as the strategies differ by 1e-4 near the optimum
+    and by 0.5 at the first call."""
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    ok = np.isfinite(curves["best_objective"])
+    floor = float(curves["best_objective"][ok].min())
     for i, (name, g) in enumerate(curves.groupby("strategy", sort=False)):
-        y = g.pivot(index="evaluation", columns="seed", values="best_objective")
-        y = y.where(np.isfinite(y))
-        n = y.shape[1]
-        ax.plot(y.index, y.median(axis=1), c=f"C{i}", label=f"{name} (median of {n})")
-        ax.fill_between(y.index, y.min(axis=1), y.max(axis=1), color=f"C{i}", alpha=0.2,
-                        lw=0)
+        y = g.pivot(index="evaluations", columns="seed", values="best_objective").sort_index()
+        y = y.ffill()  # a run without a call at this count keeps its best so far
+        y = y.where(np.isfinite(y)) - floor
+        ax.plot(y.index, y.median(axis=1), "o-", ms=4, c=f"C{i}",
+                label=f"{name} (median of {y.shape[1]})")
+        ax.fill_between(y.index, y.min(axis=1), y.max(axis=1), color=f"C{i}", alpha=0.15, lw=0)
+    ax.set_yscale("symlog", linthresh=1e-5)
     ax.set_xlabel("evaluations (points x all training scenarios)")
-    ax.set_ylabel("best scalarised objective so far (lower is better)")
+    ax.set_ylabel(f"best objective so far - {floor:.6g} (best of all runs)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=9)

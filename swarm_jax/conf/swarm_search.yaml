@@ -6,7 +6,7 @@ defaults:
   - model: paper_calibrated
   - gains: paper          # the base point: every gain not searched keeps this value
   - limits: paper          # actuator limits: paper (calibrated) | none
-  - search: sobol         # grid | random | sobol | es | optax | es_grad
+  - search: sobol         # grid | random | sobol | es | evosax | optax | es_grad
   - search_study: u_trap_c1c2
   - override hydra/help: swarm_jax
   - _self_

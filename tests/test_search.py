@@ -157,6 +157,7 @@ def test_evosax_spends_the_budget_exactly_and_repeats_bit_for_bit(problem, algor
     strategy = Strategy("evosax", algorithm=algorithm, population=8, sigma=0.3, seed=3)
     hist = run_search(problem, strategy, 24)
     assert hist.evaluations == 24 and len(hist.batches) == 3  # three generations of 8
+    assert 0 < hist.evaluate_seconds
     df = hist.frame()
     feas = df[df["feasible"]]
     assert (feas["gains.c1"] < 1.8).all()  # resampled to c1 < c2, never simulated otherwise
@@ -328,7 +329,8 @@ def test_seed_summary_reads_the_curves_at_quarter_half_and_full_budget():
                                               np.inf, 3.0, 3.0, 3.0]})
     runs = pd.DataFrame({"strategy": ["a", "a", "b"], "seed": [0, 1, 0],
                          "evaluations": [8, 7, 8], "rejected": [0, 1, 0],
-                         "best_objective": [1.0, 2.0, 3.0], "wall_seconds": [1.0, 3.0, 2.0]})
+                         "best_objective": [1.0, 2.0, 3.0], "wall_seconds": [1.0, 3.0, 2.0],
+                         "strategy_seconds": [0.1, 0.5, 0.2]})
     b = best_after(curves, 3)
     assert b[("a", 0)] == 5.0 and b[("a", 1)] == 6.0 and np.isinf(b[("b", 0)])
     got = seed_summary(runs, curves, 8).set_index("strategy")
@@ -337,3 +339,5 @@ def test_seed_summary_reads_the_curves_at_quarter_half_and_full_budget():
     assert got.loc["a", "evaluations (min)"] == 7 and got.loc["a", "rejected (total)"] == 1
     assert np.isinf(got.loc["b", "J@2 median"]) and got.loc["b", "wall s median"] == 2.0
     assert got.loc["a", "best of all (seeds)"] == 2 and got.loc["b", "best of all (seeds)"] == 0
+    assert got.loc["a", "strategy s median"] == pytest.approx(0.3)
+    assert got.loc["a", "strategy s max"] == 0.5

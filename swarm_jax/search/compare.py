@@ -111,7 +111,7 @@ def seed_study(problem, specs: list[tuple[str, object]], seeds: list[int], budge
             best = float(c["best_objective"].iloc[-1])
             runs.append({"strategy": label, "seed": int(seed), "evaluations": hist.evaluations,
                          "rejected": hist.infeasible, "best_objective": best,
-                         "wall_seconds": wall})
+                         "wall_seconds": wall, "strategy_seconds": wall - hist.evaluate_seconds})
             curves.append(c.assign(strategy=label, seed=int(seed)))
             log(f"{label} seed {seed}: {hist.evaluations} evaluations, best {best:.6g}, "
                 f"{wall:.1f} s")
@@ -131,7 +131,8 @@ def best_after(curves: pd.DataFrame, evaluations: int) -> pd.Series:
 def seed_summary(runs: pd.DataFrame, curves: pd.DataFrame, budget: int) -> pd.DataFrame:
     """Per strategy: median, min and max over the seeds of the best objective after a
     quarter, half and all of ``budget`` evaluations; evaluations spent; on how many seeds it
-    ended lowest of all strategies (ties to the first listed); median wall time."""
+    ended lowest of all strategies (ties to the first listed); median wall time; median and
+    largest time outside the evaluator (the strategy's own, with any compilation of it)."""
     rows = []
     at = {e: best_after(curves, e) for e in (budget // 4, budget // 2)}
     final = runs.pivot(index="seed", columns="strategy", values="best_objective")
@@ -147,6 +148,8 @@ def seed_summary(runs: pd.DataFrame, curves: pd.DataFrame, budget: int) -> pd.Da
         row[f"J@{budget} max"] = float(ends.max())
         row["best of all (seeds)"] = int((winner == label).sum())
         row["wall s median"] = float(g["wall_seconds"].median())
+        row["strategy s median"] = float(g["strategy_seconds"].median())
+        row["strategy s max"] = float(g["strategy_seconds"].max())
         rows.append(row)
     return pd.DataFrame(rows)
 

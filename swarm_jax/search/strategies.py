@@ -11,7 +11,9 @@ evaluations, one evaluation being one feasible parameter point run over every tr
 * ``es``: a separable evolution strategy (cross-entropy style): ``population`` samples
   ``m + sigma * z`` per generation, the best ``elite_fraction`` recombined with log-rank weights
   into the new mean, the per-axis step set from their spread (smoothed by half, floored at
-  0.01). Minimum: two generations.
+  0.01). Minimum: two generations. Kept beside ``evosax``: it needs no dependency and, at 128
+  evaluations over 5 seeds, its median ends lower than CMA-ES's with 2 axes and 0.2 % higher with 3
+  (``docs/search.md``, the hand-written ES against evosax).
 * ``evosax``: an evolution strategy of the evosax library (``algorithm``: ``CMA_ES``,
   ``Sep_CMA_ES``, ``SNES``, ...; the ``search`` extra), ``population`` samples per generation
   from its ask/tell interface, started at the centre of the cube with step ``sigma``, seeded
@@ -38,6 +40,7 @@ from __future__ import annotations
 import functools
 import importlib.util
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -138,6 +141,7 @@ class History:
     batches: list[tuple[int, np.ndarray, dict]] = field(default_factory=list)
     evaluations: int = 0
     infeasible: int = 0
+    evaluate_seconds: float = 0.0  # wall time inside the compiled evaluator (rollouts)
 
     def add(self, round_: int, x: np.ndarray, obj: dict) -> None:
         self.batches.append((round_, np.asarray(x, float), obj))
@@ -371,6 +375,18 @@ def _es_grad(problem, strategy, budget, evaluate, hist):
         r += 1
 
 
+def _timed(fn: Callable, hist: History) -> Callable:
+    """``fn``, adding its wall time to ``hist.evaluate_seconds``: the rest of a search's wall
+    time is the strategy's own (sampling, updates, compiling them)."""
+    def call(*args):
+        t0 = time.perf_counter()
+        out = fn(*args)
+        hist.evaluate_seconds += time.perf_counter() - t0
+        return out
+
+    return call
+
+
 def check_budget(strategy: Strategy, dim: int, budget: int) -> None:
     """Refuse strategy settings out of range and a budget below the strategy's minimum."""
     strategy.check(dim)
@@ -396,9 +412,10 @@ def run_search(problem: Problem, strategy: Strategy, budget: int,
                  key=key)
     hist = History(strategy.name, problem.names)
     if strategy.name == "optax":
-        _optax(problem, strategy, budget, hist, make_surrogate_gradient(problem, batch))
+        _optax(problem, strategy, budget, hist,
+               _timed(make_surrogate_gradient(problem, batch), hist))
     else:
-        evaluate = make_population_evaluator(problem, batch)
+        evaluate = _timed(make_population_evaluator(problem, batch), hist)
         if strategy.name == "grid":
             _grid(problem, strategy, budget, evaluate, hist)
         elif strategy.name in ("random", "sobol"):

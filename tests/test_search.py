@@ -1,5 +1,6 @@
 """Search: objectives, Pareto front, strategies on a tiny problem, refusals, the CLI outputs."""
 
+import importlib.util
 import subprocess
 import sys
 
@@ -18,7 +19,7 @@ from swarm_jax.search.problem import (
     SearchError,
     make_population_evaluator,
 )
-from swarm_jax.search.strategies import Strategy, run_search
+from swarm_jax.search.strategies import EVOSAX_MISSING, Strategy, run_search
 from swarm_jax.space import Axis
 
 SIM = SimOptions(n_steps=100, metric_every=10)
@@ -146,6 +147,48 @@ def test_refusals_before_compute(problem):
         run_search(problem, Strategy("cmaes"), 64)
 
 
+needs_evosax = pytest.mark.skipif(importlib.util.find_spec("evosax") is None,
+                                  reason="evosax is the `search` extra: pip install -e '.[search]'")
+
+
+@needs_evosax
+@pytest.mark.parametrize("algorithm", ["CMA_ES", "SNES"])
+def test_evosax_spends_the_budget_exactly_and_repeats_bit_for_bit(problem, algorithm):
+    strategy = Strategy("evosax", algorithm=algorithm, population=8, sigma=0.3, seed=3)
+    hist = run_search(problem, strategy, 24)
+    assert hist.evaluations == 24 and len(hist.batches) == 3  # three generations of 8
+    assert 0 < hist.evaluate_seconds
+    df = hist.frame()
+    feas = df[df["feasible"]]
+    assert (feas["gains.c1"] < 1.8).all()  # resampled to c1 < c2, never simulated otherwise
+    assert feas["gains.k_2j"].between(0.1, 10.0).all()
+    assert np.isfinite(feas["objective"]).all()
+    assert df.groupby("round")["gains.c1"].std().min() > 0  # a spread population each round
+    again = run_search(problem, strategy, 24).frame()
+    cols = ["round", "evaluation", "gains.k_2j", "gains.c1", "objective", "feasible"]
+    assert np.array_equal(df[cols].to_numpy(float), again[cols].to_numpy(float))
+    other = run_search(problem, Strategy("evosax", algorithm=algorithm, population=8,
+                                         sigma=0.3, seed=4), 24).frame()
+    assert not np.array_equal(df["gains.c1"].to_numpy(), other["gains.c1"].to_numpy())
+    with pytest.raises(SearchError, match="budget=24 is below the minimum of strategy 'evosax'"):
+        run_search(problem, Strategy("evosax", algorithm=algorithm, population=16), 24)
+
+
+def test_evosax_refusals_in_one_line(problem, monkeypatch):
+    """Before any compute, with or without evosax installed."""
+    with pytest.raises(SearchError) as e:
+        run_search(problem, Strategy("evosax", algorithm="CMAES"), 64)
+    assert str(e.value) == ("search.algorithm must be one of ['CMA_ES', 'Sep_CMA_ES', 'SNES', "
+                            "'xNES', 'MA_ES', 'CR_FM_NES', 'SimpleES'], got 'CMAES'")
+    from swarm_jax.search import strategies as St
+
+    monkeypatch.setattr(St.importlib.util, "find_spec", lambda name: None)  # evosax missing
+    with pytest.raises(SearchError) as e:
+        run_search(problem, Strategy("evosax"), 64)
+    assert str(e.value) == EVOSAX_MISSING and "\n" not in EVOSAX_MISSING
+    assert "pip install -e '.[search]'" in EVOSAX_MISSING
+
+
 def _compose(name, overrides):
     GlobalHydra.instance().clear()
     from swarm_jax.search.config import register_search_configs
@@ -169,7 +212,7 @@ def test_heldout_must_differ_from_train():
     for name in ("swarm_search", "search_trial"):  # every strategy file and the trial compose
         cfg = _compose(name, [])
         assert cfg.space.axes[0].name == "gains.c1"
-    for s in ("grid", "random", "sobol", "es", "optax", "es_grad"):
+    for s in ("grid", "random", "sobol", "es", "evosax", "optax", "es_grad"):
         assert _compose("swarm_search", [f"search={s}"]).search.name == s
 
 
@@ -249,3 +292,52 @@ def test_diverged_points_rank_last_and_never_stop_a_search(problem):
         assert np.isfinite(best["objective"]) and best["diverged"] == 0, name
         order = rank(df["objective"].to_numpy())
         assert not np.isfinite(df["objective"].to_numpy()[order[-1]])
+
+
+@needs_evosax
+def test_evosax_meets_diverged_points_and_still_finds_a_finite_best(problem):
+    """The stand-in evaluator of the test above (half of the box diverges): evosax's
+    rank-based shaping ranks ``inf`` last, so the search goes on and its best is finite."""
+    from swarm_jax.search import strategies as St
+
+    def fake(x):
+        u = problem.to_unit(x)
+        bad = u[:, 0] > 0.5
+        return {"objective": np.where(bad, np.inf, (u[:, 0] - 0.3) ** 2 + (u[:, 1] - 0.2) ** 2),
+                "escape_rate": np.ones(len(x)), "formation_error": np.full(len(x), np.nan),
+                "time_to_target": np.full(len(x), np.nan), "collision_rate": np.zeros(len(x)),
+                "diverged": bad.astype(float), "feasible": problem.feasible(x)}
+
+    hist = St.History("evosax", problem.names)
+    St._evosax(problem, Strategy("evosax", population=8, sigma=0.2), 64, fake, hist)
+    df = hist.frame()
+    assert hist.evaluations == 64 and (df["diverged"] > 0).any()
+    assert np.isfinite(hist.best()["objective"])
+    conv = hist.convergence()["best_objective"].to_numpy()
+    assert conv[-1] < conv[0]  # it improved after meeting diverged points
+
+
+def test_seed_summary_reads_the_curves_at_quarter_half_and_full_budget():
+    import pandas as pd
+
+    from swarm_jax.search.compare import best_after, seed_summary
+
+    curves = pd.DataFrame({"strategy": ["a"] * 4 + ["a"] * 3 + ["b"] * 4,
+                           "seed": [0] * 4 + [1] * 3 + [0] * 4,
+                           "evaluations": [2, 4, 6, 8, 2, 4, 7, 2, 4, 6, 8],
+                           "best_objective": [5.0, 4.0, 3.0, 1.0, 6.0, 2.0, 2.0,
+                                              np.inf, 3.0, 3.0, 3.0]})
+    runs = pd.DataFrame({"strategy": ["a", "a", "b"], "seed": [0, 1, 0],
+                         "evaluations": [8, 7, 8], "rejected": [0, 1, 0],
+                         "best_objective": [1.0, 2.0, 3.0], "wall_seconds": [1.0, 3.0, 2.0],
+                         "strategy_seconds": [0.1, 0.5, 0.2]})
+    b = best_after(curves, 3)
+    assert b[("a", 0)] == 5.0 and b[("a", 1)] == 6.0 and np.isinf(b[("b", 0)])
+    got = seed_summary(runs, curves, 8).set_index("strategy")
+    assert got.loc["a", "J@2 median"] == 5.5 and got.loc["a", "J@4 median"] == 3.0
+    assert got.loc["a", "J@8 min"] == 1.0 and got.loc["a", "J@8 max"] == 2.0
+    assert got.loc["a", "evaluations (min)"] == 7 and got.loc["a", "rejected (total)"] == 1
+    assert np.isinf(got.loc["b", "J@2 median"]) and got.loc["b", "wall s median"] == 2.0
+    assert got.loc["a", "best of all (seeds)"] == 2 and got.loc["b", "best of all (seeds)"] == 0
+    assert got.loc["a", "strategy s median"] == pytest.approx(0.3)
+    assert got.loc["a", "strategy s max"] == 0.5

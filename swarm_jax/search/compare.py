@@ -9,6 +9,19 @@ strategy and Optuna on one figure) and ``DIR/optuna/`` (the sweeper's multirun d
 Wall times include compilation (Optuna's include starting the process: that is what a user
 waits for). An Optuna trial on an infeasible point (``c1 >= c2``) is charged to its budget and
 scores ``infeasible_value``; the in-graph strategies reject such points without charging them.
+
+A strategy is a file of the ``search`` group, or ``LABEL=FILE`` to run one file twice with
+different settings (``--strategy-override LABEL:KEY=VALUE``). With ``--seeds 0,1,2,3,4`` every
+strategy runs once per seed (``search.seed``) instead, with no Optuna and no held-out report:
+
+    python -m swarm_jax.search.compare --study u_trap_c1c2 --budget 128 --seeds 0,1,2,3,4 \
+        --strategies es,cma_es=evosax,snes=evosax --strategy-override snes:search.algorithm=SNES
+
+writes ``DIR/seeds.csv`` (one row per run), ``DIR/seeds_curves.csv`` (best objective so far
+after each compiled call of each run), ``DIR/seeds.md`` (per strategy: median, min and max over
+the seeds of the best objective after a quarter, half and all of the budget; median wall time)
+and ``DIR/seeds_convergence.png`` (the median and the min-max band of the excess over the best
+objective of all runs, against evaluations).
 """
 
 from __future__ import annotations
@@ -29,7 +42,8 @@ from hydra.core.global_hydra import GlobalHydra
 
 from swarm_jax.config import CONFIG_DIR
 from swarm_jax.search import config as SC
-from swarm_jax.search.strategies import STRATEGIES, run_search
+from swarm_jax.search.problem import SearchError
+from swarm_jax.search.strategies import STRATEGIES, check_budget, run_search
 
 
 def _compose(name: str, overrides: list[str]):
@@ -62,11 +76,82 @@ def run_optuna(study: str, budget: int, axes, out: Path, extra: list[str], seed:
     return float(res["best_value"]), res["best_params"], wall, values
 
 
-def markdown(df: pd.DataFrame) -> str:
-    """A Markdown table (:func:`swarm_jax.results.markdown`), floats to 4 significant digits."""
+def markdown(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
+    """A Markdown table (:func:`swarm_jax.results.markdown`), floats in ``floatfmt``."""
     from swarm_jax.results import markdown as table
 
-    return table(df, ".4g", missing="nan") + "\n"
+    return table(df, floatfmt, missing="nan") + "\n"
+
+
+def parse_strategies(text: str) -> list[tuple[str, str]]:
+    """``"es,cma=evosax"`` -> ``[("es", "es"), ("cma", "evosax")]``: (label, search file)."""
+    out = []
+    for item in (s for s in text.split(",") if s):
+        label, _, name = item.partition("=")
+        out.append((label, name or label))
+    labels = [lb for lb, _ in out]
+    if len(set(labels)) != len(labels):
+        raise SystemExit(f"error: --strategies: a label appears twice in {labels}")
+    return out
+
+
+def seed_study(problem, specs: list[tuple[str, object]], seeds: list[int], budget: int,
+               log=print) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Every (label, :class:`Strategy`) once per seed at ``budget``; returns (one row per
+    run, the best-so-far curves: strategy, seed, evaluations, best_objective, one row per
+    compiled call: the points of one call are evaluated together, so no order among them)."""
+    runs, curves = [], []
+    for label, strat in specs:
+        for seed in seeds:
+            st = dataclasses.replace(strat, seed=int(seed))
+            t0 = time.perf_counter()
+            hist = run_search(problem, st, budget)
+            wall = time.perf_counter() - t0
+            c = hist.convergence()[["evaluations", "best_objective"]]
+            best = float(c["best_objective"].iloc[-1])
+            runs.append({"strategy": label, "seed": int(seed), "evaluations": hist.evaluations,
+                         "rejected": hist.infeasible, "best_objective": best,
+                         "wall_seconds": wall, "strategy_seconds": wall - hist.evaluate_seconds})
+            curves.append(c.assign(strategy=label, seed=int(seed)))
+            log(f"{label} seed {seed}: {hist.evaluations} evaluations, best {best:.6g}, "
+                f"{wall:.1f} s")
+    curves = pd.concat(curves, ignore_index=True)
+    return pd.DataFrame(runs), curves[["strategy", "seed", "evaluations", "best_objective"]]
+
+
+def best_after(curves: pd.DataFrame, evaluations: int) -> pd.Series:
+    """Per (strategy, seed): the best objective after the last call that ends at or before
+    ``evaluations`` (``inf`` if none does)."""
+    c = curves[curves["evaluations"] <= evaluations]
+    out = c.groupby(["strategy", "seed"], sort=False)["best_objective"].min()
+    full = curves.groupby(["strategy", "seed"], sort=False)["best_objective"].min()
+    return out.reindex(full.index, fill_value=np.inf)
+
+
+def seed_summary(runs: pd.DataFrame, curves: pd.DataFrame, budget: int) -> pd.DataFrame:
+    """Per strategy: median, min and max over the seeds of the best objective after a
+    quarter, half and all of ``budget`` evaluations; evaluations spent; on how many seeds it
+    ended lowest of all strategies (ties to the first listed); median wall time; median and
+    largest time outside the evaluator (the strategy's own, with any compilation of it)."""
+    rows = []
+    at = {e: best_after(curves, e) for e in (budget // 4, budget // 2)}
+    final = runs.pivot(index="seed", columns="strategy", values="best_objective")
+    winner = final.idxmin(axis=1)  # per seed, the strategy with the lowest final objective
+    for label, g in runs.groupby("strategy", sort=False):
+        row = {"strategy": label, "seeds": len(g), "evaluations (min)": int(g["evaluations"].min()),
+               "rejected (total)": int(g["rejected"].sum())}
+        for e, b in at.items():
+            row[f"J@{e} median"] = float(b[label].median())
+        ends = g["best_objective"]
+        row[f"J@{budget} median"] = float(ends.median())
+        row[f"J@{budget} min"] = float(ends.min())
+        row[f"J@{budget} max"] = float(ends.max())
+        row["best of all (seeds)"] = int((winner == label).sum())
+        row["wall s median"] = float(g["wall_seconds"].median())
+        row["strategy s median"] = float(g["strategy_seconds"].median())
+        row["strategy s max"] = float(g["strategy_seconds"].max())
+        rows.append(row)
+    return pd.DataFrame(rows)
 
 
 def main(argv=None) -> pd.DataFrame:
@@ -78,7 +163,9 @@ def main(argv=None) -> pd.DataFrame:
     ap.add_argument("--override", action="append", default=[],
                     help="extra override for every run, e.g. sim.n_steps=4000")
     ap.add_argument("--strategy-override", action="append", default=[],
-                    help="NAME:KEY=VALUE for one strategy, e.g. grid:search.grid_num=4")
+                    help="LABEL:KEY=VALUE for one strategy, e.g. grid:search.grid_num=4")
+    ap.add_argument("--seeds", default="",
+                    help="comma-separated search.seed values: every strategy once per seed")
     args = ap.parse_args(argv)
     out = args.out / args.study
     out.mkdir(parents=True, exist_ok=True)
@@ -86,16 +173,39 @@ def main(argv=None) -> pd.DataFrame:
     for item in args.strategy_override:
         name, _, ov = item.partition(":")
         per.setdefault(name, []).append(ov)
-    names = [s for s in args.strategies.split(",") if s]
+    specs = parse_strategies(args.strategies)
+    names = [label for label, _ in specs]
     base_over = [f"search_study={args.study}", f"budget={args.budget}", *args.override]
     built = SC.build(_compose("swarm_search", base_over))
     problem = built.problem
-    rows, conv, bests = [], [], []
-    for name in names:
-        if name == "optuna":
+    strategies = {}
+    for label, file in specs:
+        if file == "optuna":
             continue
-        cfg = _compose("swarm_search", [*base_over, f"search={name}", *per.get(name, [])])
-        strat = SC.strategy(cfg.search)
+        cfg = _compose("swarm_search", [*base_over, f"search={file}", *per.get(label, [])])
+        strategies[label] = SC.strategy(cfg.search)
+        try:  # every strategy's settings before the first run
+            check_budget(strategies[label], problem.dim, args.budget)
+        except SearchError as e:
+            raise SystemExit(f"error: {label}: {e}") from None
+    if args.seeds:
+        seeds = [int(s) for s in args.seeds.split(",") if s]
+        if "optuna" in names:
+            print("--seeds: Optuna is not run (one sweeper process per seed is too slow)")
+        runs, curves = seed_study(problem, list(strategies.items()), seeds, args.budget)
+        summary = seed_summary(runs, curves, args.budget)
+        runs.to_csv(out / "seeds.csv", index=False)
+        curves.to_csv(out / "seeds_curves.csv", index=False)
+        (out / "seeds.md").write_text(markdown(summary, ".6g"))  # they differ by 1e-4
+        from swarm_jax.search import plots
+
+        fig = plots.plot_seed_convergence(
+            curves, f"{args.study}: budget {args.budget}, {len(seeds)} seeds")
+        fig.savefig(out / "seeds_convergence.png", bbox_inches="tight")
+        print(summary.to_string(index=False))
+        return summary
+    rows, conv, bests = [], [], []
+    for name, strat in strategies.items():
         t0 = time.perf_counter()
         hist = run_search(problem, strat, args.budget, log=print)
         wall = time.perf_counter() - t0
@@ -116,10 +226,9 @@ def main(argv=None) -> pd.DataFrame:
 
         tr = make_population_evaluator(problem, 1)(x[None])
         bests.append(x)
-        best_so_far = np.minimum.accumulate(values)
         conv.append(pd.DataFrame({"strategy": "optuna", "round": np.arange(len(values)),
                                   "evaluations": np.arange(1, len(values) + 1),
-                                  "best_objective": best_so_far}))
+                                  "best_objective": np.minimum.accumulate(values)}))
         rows.append({"strategy": "optuna (hydra sweeper, TPE)", "evaluations": len(values),
                      "rejected": int(sum(v >= 10.0 for v in values)), "best_objective": value,
                      "train_escape_rate": float(tr["escape_rate"][0]),

@@ -36,12 +36,11 @@ from jax import lax
 
 from swarm_jax import metrics as M
 from swarm_jax import neighbours as N
-from swarm_jax.controller import Kinematics, World, control_input
-from swarm_jax.dynamics import INTEGRATORS
+from swarm_jax.controller import Kinematics, World
 from swarm_jax.params import DEFAULT_MODEL, ModelOptions, Params, SimOptions, as_arrays
 from swarm_jax.params import validate_params as _validate
 from swarm_jax.scenarios import Scenario, validate_scenario
-from swarm_jax.swarm import advance, minor, world, world_at
+from swarm_jax.swarm import NearStep, advance, minor, world, world_at
 
 #: The batch is padded to a multiple of this many variants (four times the 16 float32 lanes of
 #: AVX-512). The sweep engine sizes its chunks in multiples of it per device.
@@ -91,44 +90,14 @@ def _from_lanes(x: jax.Array, batch: tuple[int, ...], v: int) -> jax.Array:
     return x[0, :v].reshape(batch + x.shape[2:])
 
 
-class _NearStep:
+class _NearStep(NearStep):
     """The neighbour path's pieces of the scan (:mod:`swarm_jax.neighbours`): refresh the
-    lists, sample the fast metrics, advance the state, update the slow metrics."""
-
-    def __init__(self, model: ModelOptions, sim: SimOptions, p: Params, w0: World):
-        self.model, self.sim, self.p, self.w0 = model, sim, p, w0
-        self.caps, self.skin = sim.capacities, sim.neighbour_skin
-        self.rk4 = sim.integrator == "rk4"
-        self.integrate = INTEGRATORS[sim.integrator]
-
-    def init(self, k: Kinematics) -> N.Near:
-        return N.init(k, self.w0, self.p, self.caps, self.skin)
-
-    def refresh(self, near: N.Near, k: Kinematics, t) -> N.Near:
-        guard = 0.0
-        if self.rk4:  # the stages lie between states: allow for the step about to be taken
-            v2 = jnp.where(self.w0.rmask, k.vx * k.vx + k.vy * k.vy, 0.0)
-            guard = N.RK4_GUARD * self.p.sim.dt * (jnp.sqrt(jnp.max(v2, axis=0))
-                                                   + near.o_speed)
-        return N.refresh(near, k, self.w0, t, self.p, self.caps, self.skin, guard)
+    lists and advance the state (:class:`swarm_jax.swarm.NearStep`, what ``swarm_jax.step``
+    runs), sample the fast metrics, update the slow metrics."""
 
     def sample(self, prev: Kinematics, k: Kinematics, w: World, near: N.Near, t):
         return M.sample_near(prev, k, w, N.obstacle_slots(near, t), N.robot_slots(near, k, w),
                              self.p)
-
-    def advance(self, k: Kinematics, t, near: N.Near):
-        stages = []
-
-        def accel(kk, tt):
-            stages.append((kk, tt))
-            w = world_at(self.w0, tt)
-            return control_input(kk, w, self.p.gains, self.model, N.obstacle_slots(near, tt),
-                                 N.robot_slots(near, kk, w))
-
-        k_new = self.integrate(accel, k, t, self.p.sim)
-        for kk, tt in stages[1:]:  # RK4: every stage state must lie within the skin too
-            near = N.flag_stage(near, kk, self.w0, tt, self.skin)
-        return k_new, near
 
     def slow(self, ms, k: Kinematics, w: World, t, near: N.Near):
         return M.update_slow_near(ms, k, w, t, self.p, self.sim.metric_every,

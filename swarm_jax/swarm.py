@@ -10,6 +10,19 @@ it, and the rollout (:mod:`swarm_jax.rollout`) scans the same function. Static o
 reading of the paper, the integrator) are closed over by :func:`make_step`; ``sj.step`` is the
 step of the default reading with semi-implicit Euler.
 
+The neighbour path. ``make_step(model, sim=sim)`` with ``sim.neighbours`` ``cells`` (or
+``auto`` on a large scene: :func:`swarm_jax.neighbours.mode`) sums the obstacle and link terms
+over each robot's neighbour lists (:mod:`swarm_jax.neighbours`), which the state then carries
+(``State.near``, made by ``init(scn, params, sim)``) and the step refreshes as the robots move,
+with the code the rollout runs (:class:`NearStep`). The capacities are static:
+``sim = swarm_jax.neighbours.resolve(sim, scn, params)`` sizes them. A variant whose lists
+outgrew them is flagged in ``state.near.overflow`` (bits of
+:data:`swarm_jax.neighbours.OVERFLOW`): its states are not to be used; rerun it with
+:func:`swarm_jax.neighbours.grow` capacities.
+
+    sim = sj.neighbours.resolve(sj.SimOptions(neighbours="cells"), scn, params)
+    state, step = sj.init(scn, params, sim), sj.make_step(sim=sim)
+
 Layouts. A user holds arrays *batch-major*, as :class:`~swarm_jax.scenarios.Scenario` does:
 robot positions ``(*B, n)``. The control law is written robots-first, ``(n, *B)``, so that the
 batch lies on the minor axis where XLA vectorises it (:mod:`swarm_jax.controller`). ``step``
@@ -19,6 +32,7 @@ scan, and calls :func:`advance` on the robots-first arrays.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -26,19 +40,23 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from swarm_jax import neighbours as N
 from swarm_jax.controller import Kinematics, World, control_input
 from swarm_jax.dynamics import INTEGRATORS
-from swarm_jax.params import DEFAULT_MODEL, Integrator, ModelOptions, Params
+from swarm_jax.params import DEFAULT_MODEL, Integrator, ModelOptions, Params, SimOptions
 from swarm_jax.scenarios import Scenario
 
 
 class State(NamedTuple):
     """Robot positions ``p`` and velocities ``v`` (complex ``x + iy``, each ``(*B, n)``
-    batch-major) and the number of steps taken ``i`` (int32, shared by a batch)."""
+    batch-major), the number of steps taken ``i`` (int32, shared by a batch) and, on the
+    neighbour path, the lists (:class:`swarm_jax.neighbours.Near`, robots-first; ``None`` on
+    the dense path)."""
 
     p: jax.Array
     v: jax.Array
     i: jax.Array
+    near: N.Near | None = None
 
     @property
     def px(self) -> jax.Array:
@@ -61,10 +79,36 @@ class State(NamedTuple):
         return self.i * jnp.asarray(params.sim.dt)
 
 
-def init(scn: Scenario) -> State:
-    """The swarm at ``t = 0``: at the scenario's start positions, at rest."""
+def init(scn: Scenario, params: Params | None = None, sim: SimOptions | None = None) -> State:
+    """The swarm at ``t = 0``: at the scenario's start positions, at rest. With ``sim`` on the
+    neighbour path (:func:`near_path`), also the lists at ``t = 0`` for ``params``
+    (default ``Params()``), sized by ``sim.capacities``."""
     p = lax.complex(scn.robot_x, scn.robot_y)
-    return State(p, jnp.zeros_like(p), jnp.zeros((), jnp.int32))
+    state = State(p, jnp.zeros_like(p), jnp.zeros((), jnp.int32))
+    if not near_path(sim, scn):
+        return state
+    params = _in_dtype(Params() if params is None else params, scn)
+    k0 = Kinematics(minor(p), minor(state.v))
+    return state._replace(near=N.init(k0, world(scn), params, sim.capacities,
+                                      sim.neighbour_skin))
+
+
+def near_path(sim: SimOptions | None, scn: Scenario) -> bool:
+    """Does ``sim`` take the neighbour path for ``scn`` (``cells``, or ``auto`` on a scene of
+    ``N (M + N) >= neighbours.AUTO_PAIRS`` pairs)? Decided from the shapes; ``ValueError`` when
+    the path needs capacities that ``sim`` does not give."""
+    if sim is None or N.mode(sim, scn.n_robots, scn.n_obstacles) == "dense":
+        return False
+    if sim.capacities is None:
+        raise ValueError(f"sim.capacities is None but sim.neighbours={sim.neighbours!r} takes "
+                         "the neighbour path here: size them with "
+                         "sim = swarm_jax.neighbours.resolve(sim, scenario, params)")
+    return True
+
+
+def _in_dtype(params: Params, scn: Scenario) -> Params:
+    dtype = scn.robot_x.dtype
+    return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), params)
 
 
 def minor(x: jax.Array) -> jax.Array:
@@ -112,20 +156,84 @@ def advance(model: ModelOptions, integrator: Integrator = "semi_implicit_euler")
     return advance_
 
 
-def make_step(model: ModelOptions = DEFAULT_MODEL,
-              integrator: Integrator = "semi_implicit_euler") -> Callable:
+class NearStep:
+    """One step of eq. (1) on the neighbour path, in the robots-first layout: what
+    :func:`make_step` and the rollout's scan (:mod:`swarm_jax.rollout`) both run.
+
+    ``refresh`` makes the lists complete for the state ``k`` at time ``t`` (with RK4, for the
+    step about to be taken as well); ``advance`` integrates over them and flags an RK4 stage
+    that left the skin. ``params`` leaves scalars or ``(*B)``; ``w0``: :func:`world`."""
+
+    def __init__(self, model: ModelOptions, sim: SimOptions, p: Params, w0: World):
+        self.model, self.sim, self.p, self.w0 = model, sim, p, w0
+        self.caps, self.skin = sim.capacities, sim.neighbour_skin
+        self.rk4 = sim.integrator == "rk4"
+        self.integrate = INTEGRATORS[sim.integrator]
+
+    def init(self, k: Kinematics) -> N.Near:
+        return N.init(k, self.w0, self.p, self.caps, self.skin)
+
+    def refresh(self, near: N.Near, k: Kinematics, t) -> N.Near:
+        guard = 0.0
+        if self.rk4:  # the stages lie between states: allow for the step about to be taken
+            v2 = jnp.where(self.w0.rmask, k.vx * k.vx + k.vy * k.vy, 0.0)
+            guard = N.RK4_GUARD * self.p.sim.dt * (jnp.sqrt(jnp.max(v2, axis=0))
+                                                   + near.o_speed)
+        return N.refresh(near, k, self.w0, t, self.p, self.caps, self.skin, guard)
+
+    def advance(self, k: Kinematics, t, near: N.Near):
+        stages = []
+
+        def accel(kk, tt):
+            stages.append((kk, tt))
+            w = world_at(self.w0, tt)
+            return control_input(kk, w, self.p.gains, self.model, N.obstacle_slots(near, tt),
+                                 N.robot_slots(near, kk, w))
+
+        k_new = self.integrate(accel, k, t, self.p.sim)
+        for kk, tt in stages[1:]:  # RK4: every stage state must lie within the skin too
+            near = N.flag_stage(near, kk, self.w0, tt, self.skin)
+        return k_new, near
+
+
+def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None = None,
+              sim: SimOptions | None = None) -> Callable:
     """Factory of ``step(state, params, scn) -> State`` for a reading and an integrator.
 
     ``state`` and ``scn`` batch-major (one swarm: ``(n,)`` leaves); ``params`` leaves scalars
-    or of the batch shape. Pure: jit, vmap and grad apply.
+    or of the batch shape. Pure: jit, vmap and grad apply. ``integrator``: default
+    ``sim.integrator``, else semi-implicit Euler. ``sim``: its ``neighbours`` choose the path
+    (:func:`near_path`; ``None``: dense), its ``capacities`` and ``neighbour_skin`` size the
+    lists; the state must then come from ``init(scn, params, sim)``.
     """
+    if sim is not None and integrator is not None and integrator != sim.integrator:
+        raise ValueError(f"make_step got integrator={integrator!r} and sim.integrator="
+                         f"{sim.integrator!r}: give one of them")
+    integrator = integrator or (sim.integrator if sim is not None else "semi_implicit_euler")
+    if sim is not None:
+        sim = dataclasses.replace(sim, integrator=integrator)
     advance_ = advance(model, integrator)
 
     def step(state: State, params: Params, scn: Scenario) -> State:
-        dtype = scn.robot_x.dtype
-        params = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), params)
-        k = advance_(Kinematics(minor(state.p), minor(state.v)), state.i, params, world(scn))
-        return State(major(k.p), major(k.v), state.i + 1)
+        params = _in_dtype(params, scn)
+        k = Kinematics(minor(state.p), minor(state.v))
+        if not near_path(sim, scn):
+            k = advance_(k, state.i, params, world(scn))
+            return State(major(k.p), major(k.v), state.i + 1, state.near)
+        if state.near is None:
+            raise ValueError("the state has no neighbour lists (state.near is None) but "
+                             "sim.neighbours takes the neighbour path: make it with "
+                             "swarm_jax.init(scenario, params, sim)")
+        have = (state.near.lists.obstacle.shape[0], state.near.lists.robot.shape[0])
+        if have != (sim.capacities.obstacle_slots, sim.capacities.robot_slots):
+            raise ValueError(f"state.near holds {have} (obstacle, robot) slots but "
+                             f"sim.capacities has ({sim.capacities.obstacle_slots}, "
+                             f"{sim.capacities.robot_slots}): init the state with this sim")
+        near_step = NearStep(model, sim, params, world(scn))
+        t = state.i.astype(k.p.real.dtype) * params.sim.dt
+        near = near_step.refresh(state.near, k, t)
+        k, near = near_step.advance(k, t, near)
+        return State(major(k.p), major(k.v), state.i + 1, near)
 
     return step
 

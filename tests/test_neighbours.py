@@ -27,7 +27,7 @@ from swarm_jax.params import (
 from swarm_jax.rollout import make_rollout
 from swarm_jax.swarm import world
 
-SIM = SimOptions(n_steps=200, metric_every=10)
+SIM = SimOptions(n_steps=200, metric_every=10, record_every=200)  # records the end state
 COUNT = 16
 
 
@@ -58,8 +58,14 @@ def case():
     scn, p = scenes(COUNT), params(COUNT)
     caps = N.resolve(dataclasses.replace(SIM, neighbours="cells"), scn, p).capacities
     sim = dataclasses.replace(SIM, neighbours="cells", capacities=caps)
-    cells, _ = sj.simulate(p, scn, DEFAULT_MODEL, sim)
-    return scn, p, sim, cells
+    cells, traj = sj.simulate(p, scn, DEFAULT_MODEL, sim)
+    return scn, p, sim, cells, traj
+
+
+@pytest.fixture(scope="module")
+def dense_run(case):
+    scn, p, sim, *_ = case
+    return sj.simulate(p, scn, DEFAULT_MODEL, dataclasses.replace(sim, neighbours="dense"))
 
 
 def _np(m):
@@ -166,12 +172,12 @@ def test_control_law_over_the_lists_equals_the_dense_one():
         assert np.abs(np.asarray(dense)).max() > 1.0, name  # the scene exerts forces
 
 
-def test_rollout_equals_the_dense_path(case):
+def test_rollout_equals_the_dense_path(case, dense_run):
     """Static and moving obstacles (every third scene's trees move, so the obstacles are
     rebinned at every rebuild): the metrics of the dense path, exact for counts, the link
     graph and the minima within range, to float tolerance for sums."""
-    scn, p, sim, cells = case
-    dense, _ = sj.simulate(p, scn, DEFAULT_MODEL, dataclasses.replace(sim, neighbours="dense"))
+    scn, p, sim, cells, _ = case
+    dense, _ = dense_run
     a, b = _np(dense), _np(cells)
     assert float(np.abs(np.asarray(scn.obstacle_vx)).max()) > 0
     assert (a["min_obstacle_clearance"] < 30.0).all()  # every swarm met the forest
@@ -181,10 +187,36 @@ def test_rollout_equals_the_dense_path(case):
     _assert_close_to_dense(cells, dense, p)
 
 
+def test_functional_step_runs_the_rollouts_neighbour_step(case, dense_run):
+    """``make_step(sim=...)`` on the neighbour path: 200 functional steps (the lists carried in
+    the state and rebuilt as the robots move, among static and moving trees) end where the
+    rollout's scan ends, bit for bit (both run ``swarm.NearStep``), and where the dense step
+    ends within float tolerance."""
+    scn, p, sim, _, traj = case
+    step = sj.make_step(DEFAULT_MODEL, sim=sim)
+
+    def run(p, scn):
+        s = sj.init(scn, p, sim)
+        return jax.lax.scan(lambda s, _: (step(s, p, scn), None), s, None, sim.n_steps)[0]
+
+    end = jax.jit(run)(p, scn)
+    assert not np.asarray(end.near.overflow).any()
+    assert (np.asarray(end.near.lists.built_t) > 0).all()  # every variant rebuilt its lists
+    assert int(end.i) == sim.n_steps
+    assert np.array_equal(np.asarray(end.p.real), np.asarray(traj.px[:, -1]))
+    assert np.array_equal(np.asarray(end.p.imag), np.asarray(traj.py[:, -1]))
+    assert np.array_equal(np.asarray(end.v.real), np.asarray(traj.vx[:, -1]))
+    _, dense = dense_run
+    np.testing.assert_allclose(np.asarray(end.p.real), np.asarray(dense.px[:, -1]), rtol=0,
+                               atol=1e-3)
+    np.testing.assert_allclose(np.asarray(end.p.imag), np.asarray(dense.py[:, -1]), rtol=0,
+                               atol=1e-3)
+
+
 def test_a_variants_bits_do_not_depend_on_its_batch(case):
     """A subset of the batch, in another order, gives every variant the bits it has in the
     whole batch (each variant rebuilds its lists when it needs to, not when its batch does)."""
-    scn, p, sim, whole = case
+    scn, p, sim, whole, _ = case
     idx = np.random.default_rng(7).permutation(COUNT)[:5]
     sub = jax.tree_util.tree_map(lambda x: x[idx], p)
     part, _ = sj.simulate(sub, S.take(scn, idx), DEFAULT_MODEL, sim)
@@ -196,7 +228,7 @@ def test_overflow_is_flagged_and_rerun_never_truncated(case, monkeypatch):
     them (the flag carried in the state), reruns them with the slots doubled until they fit,
     and returns the bits of a run with enough slots from the start: the capacities change no
     bit of a variant that does not outgrow them."""
-    scn, p, sim, cells = case
+    scn, p, sim, cells, _ = case
     small = dataclasses.replace(sim, capacities=dataclasses.replace(
         sim.capacities, robot_slots=max(sim.capacities.robot_slots // 4, 1)))
     seen = []
@@ -326,6 +358,14 @@ def test_bad_capacities_and_radii_are_refused_before_compute():
         jax.eval_shape(make_rollout(DEFAULT_MODEL, SimOptions(n_steps=10, neighbours="cells",
                                                               capacities=caps)),
                        Params(), sj.paper_u_trap())
+    big = MP.make_map(jax.random.PRNGKey(0), MP.MapSpec(family="forest", n_robots=64))
+    with pytest.raises(ValueError, match="sim.capacities is None but sim.neighbours='cells'"):
+        sj.init(big, Params(), SimOptions(neighbours="cells"))
+    with pytest.raises(ValueError, match="state.near is None"):
+        jax.eval_shape(sj.make_step(sim=SimOptions(neighbours="cells", capacities=caps)),
+                       sj.init(big), Params(), big)
+    with pytest.raises(ValueError, match="sim.integrator"):
+        sj.make_step(integrator="rk4", sim=SimOptions())
     p = replace_flat(Params(), **{"metric.robot_radius": 20.0})
     with pytest.raises(ValueError, match="2 \\* metric.robot_radius must be <= gains.r_alpha"):
         sj.simulate(p, sj.paper_u_trap(), DEFAULT_MODEL,

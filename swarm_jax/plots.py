@@ -343,8 +343,9 @@ def plot_large_scene(scn: Scenario, traj: Trajectory | None = None, r_alpha: flo
                      metrics: dict | None = None):
     """A map (obstacle points), the swarm at its start and at ``n_snapshots`` times along its
     run (robots as dots, their links of eq. 22 as lines) and every robot's path, legible at
-    N = 1024 and M = 16 384: paths are one thin line collection coloured by robot index,
-    heavy layers rasterised so that a vector file stays small."""
+    N = 1024 and M = 16 384: paths are one thin line collection coloured by robot index, the
+    earlier snapshots drawn fainter than the last, heavy layers rasterised so that a vector
+    file stays small; the legend sits below the map."""
     own = ax is None
     if own:
         fig, ax = plt.subplots(figsize=(10, 8), dpi=150)
@@ -352,14 +353,24 @@ def plot_large_scene(scn: Scenario, traj: Trajectory | None = None, r_alpha: flo
     active = _np(scn.robot_mask).astype(bool)
     x0, y0 = _np(scn.robot_x)[active], _np(scn.robot_y)[active]
     n = len(x0)
-    ax.scatter(ox, oy, s=1.5, c="k", marker="s", lw=0, label=f"obstacle points ({len(ox)})",
+    # obstacle points as large as their count allows (a few hundred trees stay visible)
+    o_size = float(np.clip(3e4 / max(len(ox), 1), 1.5, 12.0))
+    ax.scatter(ox, oy, s=o_size, c="k", marker="s", lw=0, label=f"obstacle points ({len(ox)})",
                rasterized=True, zorder=2)
     colours = plt.get_cmap("viridis")(np.linspace(0, 1, n))
+
+    def swarm(x, y, faint: bool, label=None):
+        ax.add_collection(LineCollection(_link_segments(x, y, r_alpha), colors="0.35",
+                                         lw=0.3, alpha=0.35 if faint else 0.9,
+                                         rasterized=True, zorder=3))
+        ax.scatter(x, y, c=colours, s=3 if faint else 5, lw=0, alpha=0.45 if faint else 1.0,
+                   rasterized=True, zorder=4, label=label)
+
     if traj is not None:
         px, py, t = _active_paths(scn, traj)
         paths = np.stack([np.c_[np.r_[x0[i], px[:, i]], np.r_[y0[i], py[:, i]]]
                           for i in range(n)])
-        ax.add_collection(LineCollection(paths, colors=colours, lw=0.4, alpha=0.5,
+        ax.add_collection(LineCollection(paths, colors=colours, lw=0.3, alpha=0.3,
                                          rasterized=True, zorder=1))
         t_end = t[-1]
         if metrics and metrics.get("reached") and np.isfinite(metrics.get("time_to_target",
@@ -368,16 +379,14 @@ def plot_large_scene(scn: Scenario, traj: Trajectory | None = None, r_alpha: flo
         snaps = np.unique(np.searchsorted(t, np.linspace(t[0], t_end, n_snapshots + 1)[1:])
                           .clip(0, len(t) - 1))
         for s in snaps:
-            ax.add_collection(LineCollection(_link_segments(px[s], py[s], r_alpha),
-                                             colors="0.35", lw=0.3, rasterized=True,
-                                             zorder=3))
-            ax.scatter(px[s], py[s], c=colours, s=4, lw=0, rasterized=True, zorder=4)
+            last = s == snaps[-1]
+            swarm(px[s], py[s], faint=not last,
+                  label=f"swarm at t = {', '.join(f'{t[q]:.0f}' for q in snaps)} s"
+                  if last else None)
             ax.annotate(f"t={t[s]:.0f} s", (px[s].mean(), py[s].max()), ha="center",
-                        va="bottom", fontsize=7, zorder=6)
-    ax.add_collection(LineCollection(_link_segments(x0, y0, r_alpha), colors="0.35", lw=0.3,
-                                     rasterized=True, zorder=3))
-    ax.scatter(x0, y0, c=colours, s=4, lw=0, rasterized=True, zorder=4,
-               label=f"start ({n} robots, colour = index)")
+                        va="bottom", fontsize=8, weight="bold" if last else None, zorder=6,
+                        bbox=dict(boxstyle="round,pad=0.15", fc="w", ec="none", alpha=0.7))
+    swarm(x0, y0, faint=traj is not None, label=f"start ({n} robots, colour = index)")
     ax.scatter([float(scn.target_x)], [float(scn.target_y)], marker="*", s=250, c="tab:red",
                edgecolors="w", label="target", zorder=5)
     ax.autoscale_view()
@@ -391,5 +400,11 @@ def plot_large_scene(scn: Scenario, traj: Trajectory | None = None, r_alpha: flo
             f"min pair distance {metrics.get('min_pair_distance', float('nan')):.1f}; "
             f"collisions {int(metrics.get('collisions', 0))}")
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, loc="upper left", markerscale=3)
+    leg = ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=4,
+                    frameon=False)
+    # one legible marker each, whatever its size on the map
+    for h, text in zip(leg.legend_handles, leg.get_texts(), strict=True):
+        if hasattr(h, "set_sizes"):
+            h.set_sizes([120.0 if text.get_text() == "target" else 30.0])
+            h.set_alpha(1.0)
     return ax.figure if own else ax

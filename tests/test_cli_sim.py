@@ -36,3 +36,26 @@ def test_swarm_sim_refuses_bad_input_before_compute(tmp_path, override, message)
     assert r.returncode == 2
     assert message in r.stderr
     assert not (tmp_path / "metrics.json").exists()
+
+
+def test_a_large_scene_gets_the_large_scene_figure_only(tmp_path):
+    """A scene that ``auto`` sends to the neighbour path (64 robots in a forest) is drawn by
+    plot_large_scene (map, swarm, paths); the per-robot and per-pair figures are not drawn."""
+    import jax
+    import numpy as np
+
+    from swarm_jax import maps as MP
+    from swarm_jax.cli.sim import write_figures
+    from swarm_jax.rollout import Trajectory
+
+    scn = jax.tree_util.tree_map(np.asarray, MP.make_map(
+        jax.random.PRNGKey(0), MP.MapSpec(family="forest", n_robots=64)))
+    steps = np.arange(1, 6, dtype=np.float32)[:, None]
+    traj = Trajectory(t=steps[:, 0] * 10.0, px=scn.robot_x + 30.0 * steps,
+                      py=np.broadcast_to(scn.robot_y, (5, 64)), vx=np.full((5, 64), 3.0),
+                      vy=np.zeros((5, 64)))
+    params = {"gains.r_beta": 30.0, "gains.r_alpha": 20.2, "gains.r0": 20.0}
+    paths = write_figures(tmp_path, scn, traj, params, {"reached": 0.0}, "forest")
+    assert paths == [tmp_path / "large_scene.png"]
+    assert paths[0].stat().st_size > 10_000
+    assert not (tmp_path / "distances.png").exists()

@@ -34,13 +34,28 @@ def write_figures(out_dir: Path, scn, traj, params: dict, metrics: dict, title: 
     """``trajectory.png`` and ``distances.png`` (and ``animation.gif`` when ``animate``) of one
     run into ``out_dir``; what ``swarm-sim`` draws and ``swarm-replay`` redraws.
 
+    A large scene (one that ``sim.neighbours=auto`` sends to the neighbour path) gets
+    ``large_scene.png`` instead (:func:`swarm_jax.plots.plot_large_scene`: map, swarm, paths)
+    and no animation: the small-scene figures draw a legend entry per robot and a curve per
+    robot pair, which at N = 1024 is half a million curves (17 GB of memory after 14 min, and
+    not done).
+
     ``scn``, ``traj``: one scenario and its trajectory (no batch axis); ``params``: flat
     parameters (``gains.r_beta``, ``gains.r_alpha``, ``gains.r0`` are read); ``metrics``:
     ``{name: float}``. Returns the paths written."""
     from swarm_jax import plots
+    from swarm_jax.neighbours import mode
+    from swarm_jax.params import SimOptions
 
     r_beta, r_alpha, r0 = (float(params[f"gains.{k}"]) for k in ("r_beta", "r_alpha", "r0"))
     out_dir.mkdir(parents=True, exist_ok=True)
+    n, m = np.shape(scn.robot_x)[-1], np.shape(scn.obstacle_x)[-1]
+    if mode(SimOptions(neighbours="auto"), n, m) == "cells":
+        paths = [out_dir / "large_scene.png"]
+        fig = plots.plot_large_scene(scn, traj, r_alpha, title=title, metrics=metrics)
+        fig.savefig(paths[0], bbox_inches="tight")
+        plots.plt.close(fig)
+        return paths
     paths = [out_dir / "trajectory.png", out_dir / "distances.png"]
     fig = plots.plot_trajectory(scn, traj, r_beta, r_alpha, title=title,
                                 n_snapshots=snapshots, metrics=metrics)

@@ -32,6 +32,11 @@ sim u_trap_literal model=paper_literal
 cp "$OUT/u_trap_escape_unlimited/trajectory.png" "$IMG/u_trap_escape_unlimited_trajectory.png"
 cp "$OUT/u_trap_literal_unlimited/trajectory.png" "$IMG/u_trap_literal_trajectory.png"
 
+# a large scene on the neighbour path: 1024 robots through a forest (about 6 min on 2 cores)
+sim large_forest scenario=forest scenario.n_robots=1024 'scenario.size=[2000,1200]' \
+    sim.n_steps=20000
+cp "$OUT/large_forest/large_scene.png" "$IMG/large_scene_forest.png"
+
 # the main job: the default study, limited and unlimited side by side
 swarm-sweep hydra.run.dir="$OUT/default"
 cp "$OUT/default/heatmap.png" "$IMG/default_heatmap.png"

@@ -2,7 +2,7 @@
 
     python -m benchmarks.neighbours [--sizes 16:256,64:1024,256:4096,1024:16384]
         [--batch 32] [--steps 200] [--dense-pair-budget 2e10] [--dense-max-pairs 1e9]
-        [--repeats 3]
+        [--repeats 3] [--integrator semi_implicit_euler|rk4]
         [--out benchmarks/results/neighbours.json]
 
 A size ``N:M`` is ``N`` robots in a square lattice at ``r0`` pitch (20) among ``M`` obstacle
@@ -129,6 +129,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--dense-pair-budget", type=float, default=2e10)
     ap.add_argument("--dense-max-pairs", type=float, default=1e9)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--integrator", default="semi_implicit_euler",
+                    help="sim.integrator of every run (rk4: its compile time)")
     ap.add_argument("--no-core", action="store_true", help="skip the core case")
     ap.add_argument("--out", default=str(RESULTS / "neighbours.json"))
     args = ap.parse_args(argv)
@@ -149,7 +151,7 @@ def main(argv=None) -> dict:
         chosen = N.mode(SimOptions(), 4, 10)
         # auto picks the dense path there: one program, the dense one (run once)
         for path in dict.fromkeys(("dense", chosen)):
-            sim = SimOptions(n_steps=args.steps, neighbours=path)
+            sim = SimOptions(n_steps=args.steps, neighbours=path, integrator=args.integrator)
             rec = {"n_robots": 4, "n_obstacles": 10, "case": "core", "auto_picks": chosen,
                    **measure(model, sim, params, scn, args.repeats)}
             report["rows"].append(rec)
@@ -158,14 +160,15 @@ def main(argv=None) -> dict:
                   f"{rec.get('temp_mib', float('nan')):>9.1f} {'':>8}  auto -> {chosen}")
     for n, m in sizes:
         params, scn = _params(args.batch), scene(n, m, args.batch)
-        cells = N.resolve(SimOptions(n_steps=args.steps, neighbours="cells"), scn, params)
+        cells = N.resolve(SimOptions(n_steps=args.steps, neighbours="cells",
+                                     integrator=args.integrator), scn, params)
         rec_c = {"n_robots": n, "n_obstacles": m, **measure(model, cells, params, scn,
                                                           args.repeats)}
         rec_d = None
         if n * (m + n) * args.batch <= args.dense_max_pairs:
             per_step = n * (m + n) * args.batch
             steps = min(args.steps, max(10, int(args.dense_pair_budget / per_step) // 10 * 10))
-            dense = SimOptions(n_steps=steps, neighbours="dense")
+            dense = SimOptions(n_steps=steps, neighbours="dense", integrator=args.integrator)
             rec_d = {"n_robots": n, "n_obstacles": m, **measure(model, dense, params, scn,
                                                               args.repeats)}
             report["rows"].append(rec_d)

@@ -30,8 +30,8 @@ converts between the two (nothing to do for one swarm); the rollout converts onc
 scan, and calls :func:`advance` on the robots-first arrays.
 """
 
-from __future__ import annotations
-
+# (no postponed annotations here: the NamedTuple's field types must be real objects for the
+# API reference, which reads them from its generated __new__)
 import dataclasses
 from collections.abc import Callable
 from typing import NamedTuple
@@ -43,6 +43,7 @@ from jax import lax
 from swarm_jax import neighbours as N
 from swarm_jax.controller import Kinematics, World, control_input
 from swarm_jax.dynamics import INTEGRATORS
+from swarm_jax.neighbours import Near
 from swarm_jax.params import DEFAULT_MODEL, Integrator, ModelOptions, Params, SimOptions
 from swarm_jax.scenarios import Scenario
 
@@ -56,7 +57,7 @@ class State(NamedTuple):
     p: jax.Array
     v: jax.Array
     i: jax.Array
-    near: N.Near | None = None
+    near: Near | None = None
 
     @property
     def px(self) -> jax.Array:

@@ -140,6 +140,21 @@ def _row(metric, reading, scenarios, space, i, y) -> dict:
             "variance": float(np.nanvar(y)) if np.isfinite(y).any() else np.nan}
 
 
+def _indices(df: pd.DataFrame, space: Space, metrics: Sequence[str], by_scenario: bool,
+             keys: Sequence[str], analyze) -> pd.DataFrame:
+    """One row per (reading, scenarios, metric, factor) with the ``keys`` of ``analyze(y)``
+    (SALib's result for the outputs ``y`` in design order), NaN where ``y`` is not usable."""
+    rows = []
+    for metric, reading, scenarios, y in _groups(df, space, metrics, by_scenario):
+        si = analyze(y) if _usable(y) else None
+        for i in range(len(space.axes)):
+            r = _row(metric, reading, scenarios, space, i, y)
+            for k in keys:
+                r[k] = float(si[k][i]) if si is not None else np.nan
+            rows.append(r)
+    return pd.DataFrame(rows)
+
+
 def sobol_indices(df: pd.DataFrame, space: Space,
                   metrics: Sequence[str] = ("escape_rate", "formation_error_mean"),
                   by_scenario: bool = False, conf_level: float = 0.95,
@@ -156,17 +171,10 @@ def sobol_indices(df: pd.DataFrame, space: Space,
     if space.sampler != "saltelli":
         raise DesignError(f"sweep.space.sampler is {space.sampler!r}: Sobol' indices need the "
                           f"saltelli design")
-    rows = []
-    for metric, reading, scenarios, y in _groups(df, space, metrics, by_scenario):
-        si = (sobol.analyze(space.salib_problem(), y, calc_second_order=False,
-                            num_resamples=num_resamples, conf_level=conf_level,
-                            seed=_rng(seed)) if _usable(y) else None)
-        for i in range(len(space.axes)):
-            r = _row(metric, reading, scenarios, space, i, y)
-            for k in ("S1", "S1_conf", "ST", "ST_conf"):
-                r[k] = float(si[k][i]) if si is not None else np.nan
-            rows.append(r)
-    return pd.DataFrame(rows)
+    return _indices(df, space, metrics, by_scenario, ("S1", "S1_conf", "ST", "ST_conf"),
+                    lambda y: sobol.analyze(space.salib_problem(), y, calc_second_order=False,
+                                            num_resamples=num_resamples, conf_level=conf_level,
+                                            seed=_rng(seed)))
 
 
 def morris_indices(df: pd.DataFrame, space: Space,
@@ -185,17 +193,10 @@ def morris_indices(df: pd.DataFrame, space: Space,
         raise DesignError(f"sweep.space.sampler is {space.sampler!r}: Morris screening needs "
                           f"the morris design")
     x = space.unit_design()  # the design itself: elementary effects need its exact steps
-    rows = []
-    for metric, reading, scenarios, y in _groups(df, space, metrics, by_scenario):
-        si = (morris.analyze(space.salib_problem(), x, y, num_resamples=num_resamples,
-                             conf_level=conf_level, num_levels=space.levels, seed=_rng(seed))
-              if _usable(y) else None)
-        for i in range(len(space.axes)):
-            r = _row(metric, reading, scenarios, space, i, y)
-            for k in ("mu_star", "mu_star_conf", "mu", "sigma"):
-                r[k] = float(si[k][i]) if si is not None else np.nan
-            rows.append(r)
-    return pd.DataFrame(rows)
+    return _indices(df, space, metrics, by_scenario, ("mu_star", "mu_star_conf", "mu", "sigma"),
+                    lambda y: morris.analyze(space.salib_problem(), x, y,
+                                             num_resamples=num_resamples, conf_level=conf_level,
+                                             num_levels=space.levels, seed=_rng(seed)))
 
 
 def _short(factor: str) -> str:

@@ -44,7 +44,14 @@ from swarm_jax import neighbours as N
 from swarm_jax.controller import Kinematics, World, control_input
 from swarm_jax.dynamics import INTEGRATORS
 from swarm_jax.neighbours import Near
-from swarm_jax.params import DEFAULT_MODEL, Integrator, ModelOptions, Params, SimOptions
+from swarm_jax.params import (
+    DEFAULT_MODEL,
+    Integrator,
+    ModelOptions,
+    Params,
+    SimOptions,
+    as_arrays,
+)
 from swarm_jax.scenarios import Scenario
 
 
@@ -88,7 +95,7 @@ def init(scn: Scenario, params: Params | None = None, sim: SimOptions | None = N
     state = State(p, jnp.zeros_like(p), jnp.zeros((), jnp.int32))
     if not near_path(sim, scn):
         return state
-    params = _in_dtype(Params() if params is None else params, scn)
+    params = as_arrays(Params() if params is None else params, scn.robot_x.dtype)
     k0 = Kinematics(minor(p), minor(state.v))
     return state._replace(near=N.init(k0, world(scn), params, sim.capacities,
                                       sim.neighbour_skin))
@@ -105,11 +112,6 @@ def near_path(sim: SimOptions | None, scn: Scenario) -> bool:
                          "the neighbour path here: size them with "
                          "sim = swarm_jax.neighbours.resolve(sim, scenario, params)")
     return True
-
-
-def _in_dtype(params: Params, scn: Scenario) -> Params:
-    dtype = scn.robot_x.dtype
-    return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), params)
 
 
 def minor(x: jax.Array) -> jax.Array:
@@ -216,7 +218,7 @@ def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None
     advance_ = advance(model, integrator)
 
     def step(state: State, params: Params, scn: Scenario) -> State:
-        params = _in_dtype(params, scn)
+        params = as_arrays(params, scn.robot_x.dtype)
         k = Kinematics(minor(state.p), minor(state.v))
         if not near_path(sim, scn):
             k = advance_(k, state.i, params, world(scn))

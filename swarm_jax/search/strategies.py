@@ -241,6 +241,17 @@ def _grid(problem, strategy, budget, evaluate, hist):
         hi = lo + 2 * half
 
 
+def _resample_infeasible(problem, u: np.ndarray, redraw: Callable) -> np.ndarray:
+    """Replace ``u``'s infeasible rows by ``redraw(bad)`` (the new rows for the mask ``bad``),
+    up to 10 times; rows still infeasible stay, to be rejected by the evaluator."""
+    for _ in range(10):
+        bad = ~_feasible_u(problem, u)
+        if not bad.any():
+            break
+        u[bad] = redraw(bad)
+    return u
+
+
 def _es(problem, strategy, budget, evaluate, hist):
     rng = np.random.default_rng(strategy.seed)
     k, lam = problem.dim, strategy.population
@@ -251,12 +262,10 @@ def _es(problem, strategy, budget, evaluate, hist):
     sigma = np.full(k, strategy.sigma)
     r = 0
     while hist.evaluations + lam <= budget:
-        u = np.clip(mean + sigma * rng.standard_normal((lam, k)), 0.0, 1.0)
-        for _ in range(10):  # resample infeasible samples
-            bad = ~_feasible_u(problem, u)
-            if not bad.any():
-                break
-            u[bad] = np.clip(mean + sigma * rng.standard_normal((bad.sum(), k)), 0.0, 1.0)
+        def draw(n, m=mean, s=sigma):
+            return np.clip(m + s * rng.standard_normal((n, k)), 0.0, 1.0)
+
+        u = _resample_infeasible(problem, draw(lam), lambda bad: draw(bad.sum()))
         obj = evaluate(problem.from_unit(u))
         hist.add(r, problem.from_unit(u), obj)
         order = rank(obj["objective"])[:mu]
@@ -289,19 +298,19 @@ def _evosax(problem, strategy, budget, evaluate, hist):
     params = es.default_params.replace(std_init=jnp.asarray(strategy.sigma))
     key, sub = jax.random.split(jax.random.key(strategy.seed))
     state = es.init(sub, jnp.full(k, 0.5), params)
+
+    def redraw(bad):  # from the same distribution: a new ask of the current state
+        nonlocal key
+        key, sub = jax.random.split(key)
+        x, _ = es.ask(sub, state, params)
+        return np.clip(np.asarray(x, np.float32), 0.0, 1.0)[bad]
+
     r = 0
     while hist.evaluations + lam <= budget:
         key, sub = jax.random.split(key)
         x, state = es.ask(sub, state, params)
         # float32, as tell sees them: the evaluated points are the told points exactly
-        u = np.clip(np.asarray(x, np.float32), 0.0, 1.0)
-        for _ in range(10):  # resample infeasible samples from the same distribution
-            bad = ~_feasible_u(problem, u)
-            if not bad.any():
-                break
-            key, sub = jax.random.split(key)
-            x, _ = es.ask(sub, state, params)
-            u[bad] = np.clip(np.asarray(x, np.float32), 0.0, 1.0)[bad]
+        u = _resample_infeasible(problem, np.clip(np.asarray(x, np.float32), 0.0, 1.0), redraw)
         ud = u.astype(float)
         obj = evaluate(problem.from_unit(ud))
         hist.add(r, problem.from_unit(ud), obj)

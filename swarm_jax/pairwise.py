@@ -77,10 +77,18 @@ def ordered(z: jax.Array, combine: Callable = jnp.add, n_axes: int = 1) -> jax.A
     choose their order and their kernels by the shape they are compiled for (tiled dot kernels,
     vectorised reduction loops, library kernels above a size), which made a variant's bits
     depend on the size of its batch.
+
+    :func:`fold` pads its last block with zeros, the identity of a sum only (a minimum over
+    19 values took the zeros of 13 padded ones); so the entries beyond the last whole block
+    are folded apart and combined after, which is the padded fold's order exactly.
     """
     lead = z.shape[:n_axes]
     flat = z.reshape((math.prod(lead),) + z.shape[n_axes:])
-    return fold(lambda zi: zi, (flat,), combine)
+    whole = flat.shape[0] // BLOCK * BLOCK
+    if whole in (0, flat.shape[0]):
+        return fold(lambda zi: zi, (flat,), combine)
+    return combine(fold(lambda zi: zi, (flat[:whole],), combine),
+                   fold(lambda zi: zi, (flat[whole:],), combine))
 
 
 def over_robots(combine: Callable, init, *zs: jax.Array):

@@ -240,6 +240,28 @@ def test_overflow_is_flagged_and_rerun_never_truncated(case, monkeypatch):
     _identical(rerun, cells)
 
 
+def test_swarms_above_16_robots_meet_no_phantom_contact():
+    """Lattice swarms of 17 and 40 robots in open space on the neighbour path (one program:
+    the 17 padded to 40): the closest pair of the run is the one their states show, no
+    collision, nothing to clear, as on the dense path. A padded fold over the robots once
+    read min_pair_distance 0, a collision and min_obstacle_clearance -1 for every such swarm."""
+    sim = SimOptions(n_steps=20, metric_every=1, record_every=1, neighbours="cells")
+    scn = S.stack([S.from_points(np.asarray(S.lattice(n, 20.0)), [], (400.0, 0.0))
+                   for n in (17, 40)])
+    m, traj = sj.simulate(Params(), scn, DEFAULT_MODEL, sim)
+    assert traj.px.shape == (2, 20, 40)
+    for b, n in enumerate((17, 40)):
+        xy = np.stack([np.concatenate([np.asarray(scn.robot_x)[b, None, :n],
+                                       np.asarray(traj.px)[b, :, :n]]),
+                       np.concatenate([np.asarray(scn.robot_y)[b, None, :n],
+                                       np.asarray(traj.py)[b, :, :n]])], -1)  # (21, n, 2)
+        d = np.linalg.norm(xy[:, :, None] - xy[:, None], axis=-1)
+        closest = d[:, ~np.eye(n, dtype=bool)].min()
+        assert 19.0 < closest < 20.0  # the lattice pitch, closed up a little
+        assert float(m.min_pair_distance[b]) == pytest.approx(closest, rel=1e-5)
+        assert int(m.collisions[b]) == 0 and float(m.min_obstacle_clearance[b]) == np.inf
+
+
 def test_the_raw_rollout_reports_overflow_per_variant():
     """make_rollout(report_overflow=True) flags exactly the variants whose lists outgrow a
     capacity (here: one scene with a tight cluster of robots, one with a sparse lattice)."""

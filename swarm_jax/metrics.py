@@ -5,7 +5,8 @@ Definitions (``docs/metrics.md`` has the long form, with the paper's figure each
 Outcome
 
 * ``reached``: at some sample every active robot is within ``goal_radius`` of the target;
-  ``time_to_target`` is the first such time (NaN if never).
+  ``time_to_target`` is the first such time (NaN if never). A swarm with no active robot (a
+  padded batch entry) reaches, forms and stalls nothing.
 * ``success``: reached, no collision, a finite state and ``within_limits``: what a sweep counts
   as an escape. ``escaped``: ``success`` as 1.0/0.0 for trap scenarios (``is_trap``), NaN
   elsewhere.
@@ -513,7 +514,11 @@ def finalize(ms: MetricState, k: Kinematics, w: World, p: Params, n_samples: int
              is_trap) -> Metrics:
     """Turn accumulators into :class:`Metrics` (``k``: final state, ``w``: world at the end)."""
     mp, sp = p.metric, p.sim
-    reached = jnp.isfinite(ms.t_reach)
+    # a swarm without an active robot (a padded batch entry) reaches, forms and stalls
+    # nothing: "every active robot" holds vacuously for it, which must not read as an escape
+    some = jnp.any(w.rmask, axis=0)
+    t_reach = jnp.where(some, ms.t_reach, jnp.inf)
+    reached = jnp.isfinite(t_reach)
     c = robot_mean(k.p, w.rmask) - lax.complex(w.tx, w.ty)
 
     def rms(s, cnt):
@@ -529,14 +534,14 @@ def finalize(ms: MetricState, k: Kinematics, w: World, p: Params, n_samples: int
     return Metrics(
         reached=reached,
         success=success,
-        time_to_target=first(ms.t_reach),
+        time_to_target=first(t_reach),
         escaped=jnp.where(is_trap > 0, success.astype(dtype), jnp.nan),
         links_time=first(ms.links_t),
-        formed_time=first(ms.formed_t),
+        formed_time=first(jnp.where(some, ms.formed_t, jnp.inf)),
         formation_error=rms(ms.fe_sum, ms.fe_cnt),
         formation_error_max=jnp.where(jnp.isfinite(ms.fe_max), ms.fe_max, jnp.nan),
         shape_distortion=rms(ms.sd_sum, ms.sd_cnt),
-        connectivity=ms.conn_samples / n_samples,
+        connectivity=jnp.where(some, ms.conn_samples / n_samples, 0.0),
         min_pair_distance=ms.min_pair,
         collisions=ms.collisions,
         min_obstacle_clearance=ms.min_clear,
@@ -550,7 +555,7 @@ def finalize(ms: MetricState, k: Kinematics, w: World, p: Params, n_samples: int
         passed_side=ms.side,
         first_turn_time=first(ms.turn_t),
         first_turn_direction=ms.turn_dir,
-        stalled=ms.stall_max >= mp.stall_time,
-        final_distance=safe_sqrt(c.real * c.real + c.imag * c.imag),
+        stalled=(ms.stall_max >= mp.stall_time) & some,
+        final_distance=jnp.where(some, safe_sqrt(c.real * c.real + c.imag * c.imag), jnp.nan),
         nonfinite=ms.nonfinite,
     )

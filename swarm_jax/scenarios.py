@@ -200,7 +200,8 @@ def validate_scenario(scn: Scenario) -> None:
     """Refuse (``ValueError`` naming the field) a scenario, single or batched, whose arrays
     disagree in shape, or whose coordinates or velocities are non-finite or above
     :func:`max_coordinate` of its own dtype, or whose rotation directions are not +-1 where
-    an obstacle is active. What :func:`swarm_jax.simulate` checks before compiling."""
+    an obstacle is active, or that has no active robot (in any scenario of a batch). What
+    :func:`swarm_jax.simulate` checks before compiling."""
     f = scn.robot_x.dtype
     if not jnp.issubdtype(f, jnp.floating):
         raise ValueError(f"scenario.robot_x must be a float array, got {f}")
@@ -224,6 +225,11 @@ def validate_scenario(scn: Scenario) -> None:
     if oshape[:-1] != batch:
         raise ValueError(f"scenario.obstacle_x has shape {oshape}, but the scenario batch has "
                          f"shape {batch}")
+    empty = ~np.asarray(scn.robot_mask, bool).any(-1)
+    if empty.any():
+        at = "" if not batch else f" at batch index {np.argwhere(empty)[:3].tolist()}"
+        raise ValueError(f"scenario.robot_mask has no active robot{at}: an empty swarm is no "
+                         "scenario (it would reach its target vacuously)")
     for name in ("robot_x", "robot_y", "obstacle_x", "obstacle_y", "target_x", "target_y"):
         check_coordinates(f"scenario.{name}", np.asarray(getattr(scn, name)), f)
     for name in ("obstacle_vx", "obstacle_vy", "target_vx", "target_vy"):

@@ -145,3 +145,183 @@ def test_straight_ejection_is_flagged(ring):
     assert not limited["within_limits"] and not limited["success"] and limited["reached"]
     assert abs(m["swept_angle"]) < 1.0  # straight through the centre: no turn round it
     assert np.isnan(m["first_turn_time"]) and np.isnan(m["first_turn_direction"])
+
+
+# ------------------------------------------------------------------------------------------
+# The metrics over neighbour slots (sample_near, update_slow_near) against the dense ones, on
+# the same states: every robot count from 0 to 70 in one program (robot masks), contacts and
+# all. 70 robots span the padding boundaries of the folds over robots (blocks of 16) and of
+# the rebuilds (blocks of 64); counting the active robots from either end of the array puts
+# them in the padded last blocks too.
+
+N_ARRAY, N_STEPS, EVERY, SKIN = 70, 12, 3, 6.0
+
+
+def _scripted_states(rng):
+    """``(p, v)``, complex ``(N_STEPS + 1, 70)``: a lattice swarm (pitch 20 = r0) in a random
+    walk, with robot 18 brought 1.5 beside robot 17 at steps 2-4 and 8-9 (two contact
+    episodes) and robot 45 walking round an obstacle 0.5 from its lattice place."""
+    from swarm_jax.scenarios import lattice
+
+    base = np.asarray(lattice(N_ARRAY, 20.0))
+    pos = base[None] + np.cumsum(rng.normal(0.0, 0.4, (N_STEPS + 1, N_ARRAY, 2)), axis=0)
+    for t in (2, 3, 4, 8, 9):
+        pos[t, 18] = pos[t, 17] + (1.5, 0.0)
+    p = pos[..., 0] + 1j * pos[..., 1]
+    v = np.concatenate([np.zeros((1, N_ARRAY)), np.diff(p, axis=0) / DT])
+    return base, p, v
+
+
+def _masked_batch(base):
+    """The scenario once per robot count: the first ``b`` robots active (``b = 0 .. 70``,
+    ``b = 0`` an empty swarm, as a padded batch entry may be), then the last ``b``
+    (``b = 1 .. 70``). Obstacles: one 0.5 from robot 45's place (contacts), a few within
+    ``r_beta`` of the swarm's edge, one far away. The target sits on robot 0: the smallest
+    swarms reach it."""
+    import dataclasses
+
+    trees = [base[45] + (0.5, 0.0), (base[:, 0].max() + 25.0, 0.0),
+             (base[:, 0].max() + 22.0, 30.0), (base[:, 0].min() - 28.0, -10.0), (900.0, 900.0)]
+    one = sj.from_points(base, trees, tuple(base[0]), is_trap=True)
+    counts = np.arange(N_ARRAY)
+    first = counts[None] < np.arange(N_ARRAY + 1)[:, None]
+    last = counts[None] >= N_ARRAY - np.arange(1, N_ARRAY + 1)[:, None]
+    mask = np.concatenate([first, last])
+    scn = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (len(mask),) + x.shape), one)
+    return dataclasses.replace(scn, robot_mask=jnp.asarray(mask))
+
+
+def _metrics_over_states(p, v, scn, params, caps=None):
+    """Every metric of the scripted states, as the rollout reduces them (the fast metrics every
+    step, one step late; the slow ones every ``EVERY`` steps): over every pair (``caps=None``,
+    :func:`metrics.sample_step`, :func:`metrics.update_slow`), or over the neighbour slots
+    (:func:`metrics.sample_near`, :func:`metrics.update_slow_near`, the lists refreshed as the
+    states move). Returns ``(metrics as numpy, overflow bits or None)``."""
+    from swarm_jax import neighbours as N
+
+    w = world(scn)
+    batch = scn.robot_x.shape[0]
+    ks = Kinematics(jnp.asarray(np.repeat(p[:, :, None], batch, 2), jnp.complex64),
+                    jnp.asarray(np.repeat(v[:, :, None], batch, 2), jnp.complex64))
+
+    def run(ks, w, params):
+        k0 = Kinematics(ks.p[0], ks.v[0])
+        near = None if caps is None else N.init(k0, w, params, caps, SKIN)
+
+        def sample(prev, k, near, t):
+            if caps is None:
+                return M.sample_step(prev, k, w), near
+            near = N.refresh(near, k, w, t, params, caps, SKIN)
+            return M.sample_near(prev, k, w, N.obstacle_slots(near, t),
+                                 N.robot_slots(near, k, w), params), near
+
+        def slow(ms, k, near, t):
+            if caps is None:
+                return M.update_slow(ms, k, w, t, params, EVERY)
+            return M.update_slow_near(ms, k, w, t, params, EVERY, N.obstacle_slots(near, t),
+                                      near.lists.obstacle, N.robot_slots(near, k, w))
+
+        ms = M.init(k0, w, None if caps is None else caps.robot_slots)
+        s, near = sample(k0, k0, near, jnp.float32(0.0))
+        ms = M.accumulate(ms, s, params)
+
+        def body(carry, i):
+            ms, near = carry
+            prev, k = Kinematics(ks.p[i - 1], ks.v[i - 1]), Kinematics(ks.p[i], ks.v[i])
+            t = i.astype(jnp.float32) * DT
+            s, near = sample(prev, k, near, t)
+            ms = M.accumulate(ms, s, params)
+            ms = jax.lax.cond(i % EVERY == 0, lambda: slow(ms, k, near, t), lambda: ms)
+            return (ms, near), None
+
+        (ms, near), _ = jax.lax.scan(body, (ms, near), jnp.arange(1, N_STEPS + 1))
+        out = M.finalize(ms, Kinematics(ks.p[-1], ks.v[-1]), w, params, N_STEPS // EVERY,
+                         scn.is_trap)
+        return out, (None if near is None else near.overflow)
+
+    out, overflow = jax.jit(run)(ks, w, params)
+    return {k: np.asarray(x) for k, x in vars(out).items()}, overflow
+
+
+@pytest.fixture(scope="module")
+def over_states():
+    """The scripted states' metrics over every pair and over the slots."""
+    from swarm_jax import pairwise
+    from swarm_jax.params import Capacities
+
+    base, p, v = _scripted_states(np.random.default_rng(18))
+    scn = _masked_batch(base)
+    params = jax.tree_util.tree_map(
+        lambda x: jnp.broadcast_to(jnp.asarray(x, jnp.float32), scn.is_trap.shape),
+        replace_flat(sj.Params(), **{"sim.dt": DT, "sim.v_max": np.inf, "sim.u_max": np.inf,
+                                     "metric.settle_time": 0.1}))
+    # the slot axes are not multiples of 16 either (their folds pad too)
+    caps = Capacities(obstacle_candidates=5, obstacle_slots=5, robot_candidates=40,
+                      robot_slots=20)
+    cells, overflow = _metrics_over_states(p, v, scn, params, caps)
+    # the reference folds in blocks of 4 (pairwise.BLOCK while its program is traced): the
+    # grouping of its sums changes, nothing else, and its program compiles in seconds where
+    # 70 x 70 pairs unrolled in blocks of 16 take half a minute
+    block, pairwise.BLOCK = pairwise.BLOCK, 4
+    try:
+        dense, _ = _metrics_over_states(p, v, scn, params)
+    finally:
+        pairwise.BLOCK = block
+    return scn, params, dense, cells, np.asarray(overflow)
+
+
+EXACT = ("reached", "success", "escaped", "time_to_target", "links_time", "formed_time",
+         "connectivity", "collisions", "stalled", "within_limits", "implausible", "nonfinite",
+         "passed_side", "first_turn_time", "first_turn_direction")
+WITHIN_RANGE = {"min_pair_distance": "gains.r_alpha", "min_obstacle_clearance": "gains.r_beta"}
+
+
+def test_metrics_over_slots_equal_the_dense_ones_at_every_robot_count(over_states):
+    """0 to 70 active robots, counted from either end of a 70-robot array: counts, outcomes,
+    the link graph and the minima within range are the dense path's numbers exactly (a
+    padded fold once took zeros for robots: every swarm above 16 robots met a phantom
+    contact at distance 0), sums equal within float tolerance."""
+    scn, params, dense, cells, overflow = over_states
+    assert not overflow.any()
+    assert set(dense) == set(EXACT) | set(WITHIN_RANGE) | {
+        "formation_error", "formation_error_max", "shape_distortion", "swept_angle",
+        "path_length", "max_speed", "max_accel", "overspeed_time", "final_distance"}
+    for k in EXACT:
+        assert np.array_equal(dense[k], cells[k], equal_nan=dense[k].dtype.kind == "f"), k
+    for k, radius in WITHIN_RANGE.items():
+        limit = float(np.asarray(params.gains.r_alpha if radius == "gains.r_alpha"
+                                 else params.gains.r_beta)[0])
+        clear = 0.0 if k == "min_pair_distance" else float(params.metric.robot_radius[0])
+        d = dense[k] + clear  # the distance of the closest pair
+        sure = np.abs(d - limit) > 1e-4 * limit  # off the range's edge (rounding there)
+        want = np.where(d <= limit, dense[k], np.inf)
+        assert np.array_equal(cells[k][sure], want[sure]), k
+        assert sure.mean() > 0.9, k
+    for k in ("formation_error", "formation_error_max", "shape_distortion", "swept_angle",
+              "path_length", "max_speed", "max_accel", "overspeed_time", "final_distance"):
+        np.testing.assert_allclose(cells[k], dense[k], rtol=1e-5, atol=1e-4, equal_nan=True,
+                                   err_msg=k)
+    # the cases are there: contacts and none, links, swarms that reach the target and escape
+    count = np.asarray(scn.robot_mask).sum(1)
+    first = np.arange(len(count)) <= N_ARRAY
+    assert dense["collisions"][first & (count >= 46)].min() >= 3  # two pair episodes, and 45
+    assert (dense["collisions"][first & (count <= 17)] == 0).all()
+    assert np.isfinite(dense["min_pair_distance"][count >= 2]).all()
+    assert (dense["min_pair_distance"][first & (count >= 19)] < 2.0).all()  # 17 and 18
+    assert np.isfinite(dense["formed_time"]).any() and np.isfinite(dense["shape_distortion"]).any()
+    assert dense["escaped"][first & (count == 1)].all() and not dense["reached"][count > 2].any()
+
+
+def test_a_swarm_without_robots_reaches_nothing(over_states):
+    """The batch entry with no active robot: no reach, success, escape, formation or stall
+    ('every active robot at the target' holds vacuously for it), on both paths."""
+    scn, _, dense, cells, _ = over_states
+    empty = np.flatnonzero(~np.asarray(scn.robot_mask).any(1))
+    assert list(empty) == [0]
+    for m in (dense, cells):
+        assert not m["reached"][0] and not m["success"][0] and m["escaped"][0] == 0.0
+        assert not m["stalled"][0] and m["connectivity"][0] == 0.0
+        for k in ("time_to_target", "formed_time", "links_time", "final_distance",
+                  "formation_error"):
+            assert np.isnan(m[k][0]), k
+        assert m["collisions"][0] == 0 and m["min_pair_distance"][0] == np.inf

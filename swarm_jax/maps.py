@@ -25,7 +25,8 @@ lattice at ``robot_spacing`` (the desired link distance ``r0`` by default,
 * ``occupancy``: an occupancy-grid image as robotics tools write them (PNG or PGM, e.g. ROS
   ``map_server``: :func:`read_occupancy` reads its YAML): ``resolution`` length units per
   pixel, ``origin`` the lower-left corner, a pixel occupied when
-  ``(255 - value) / 255 > occupied_thresh`` (dark; ``negate`` flips it). Obstacle points lie
+  ``1 - lightness > occupied_thresh`` (dark; ``negate`` flips it; lightness in [0, 1], each
+  image mode by its own range: 8-bit, 16-bit, bilevel, colour). Obstacle points lie
   along the boundaries between occupied and other cells, ``point_spacing`` apart.
 """
 
@@ -229,14 +230,71 @@ def corridor_walls(rng: np.random.Generator, width: float, turns: int, length, m
     return np.asarray(segs), line
 
 
-def read_occupancy(path: str | Path) -> dict:
-    """An occupancy grid from a PNG or PGM image, or from the ROS ``map_server`` YAML that
-    names one (its ``resolution``, ``origin``, ``negate``, ``occupied_thresh``).
+#: Image modes read as 8-bit colour channels (``P`` through its palette), and as 16-bit grey.
+_MODES_8BIT = ("L", "LA", "P", "PA", "RGB", "RGBA")
+_MODES_16BIT = ("I;16", "I;16L", "I;16B", "I;16N")
 
-    Returns ``{"occupied": (rows, cols) bool, row 0 the top of the image, "resolution", "origin",
-    ...}``: the YAML's values where it gives them. A pixel is occupied when
-    ``(255 - value) / 255 > occupied_thresh`` (``negate``: ``value / 255``), as ``map_server``
-    reads it; unknown (grey) cells count as not occupied."""
+
+def _lightness(im, path: Path) -> np.ndarray:
+    """The image ``im`` as lightness in ``[0, 1]`` (0 black, 1 white), ``(rows, cols)``: each
+    mode normalised by its own range, colour channels averaged with alpha left out (as
+    ``map_server`` averages them); a mode without a known range is refused naming the file."""
+    mode = im.mode
+    if mode == "1":
+        return np.asarray(im, float)
+    if mode in ("P", "PA"):
+        im = im.convert("RGBA" if mode == "PA" or "transparency" in im.info else "RGB")
+        mode = im.mode
+    if mode in _MODES_8BIT:
+        a = np.asarray(im, float)
+        if a.ndim == 3:
+            a = a[..., :3 if mode.startswith("RGB") else 1].mean(-1)
+        return a / 255.0
+    if mode in _MODES_16BIT or (mode == "I" and im.format == "PPM"):
+        # 16-bit grey (PNG, TIFF; PGM: scaled by Pillow from its maxval to 0..65535)
+        return np.asarray(im, float) / 65535.0
+    raise ValueError(f"{path}: image mode {mode!r} ({im.format}) has no known range of "
+                     "grey values: save the map as an 8- or 16-bit grey (or colour) PNG or PGM")
+
+
+def _yaml_value(meta: dict, key: str, path: Path, kind: str):
+    """``meta[key]`` checked strictly (``kind``: ``positive``, ``fraction``, ``origin``,
+    ``flag``), or a ValueError naming the key and the file."""
+    v = meta[key]
+    real = lambda x: isinstance(x, int | float) and not isinstance(x, bool)  # noqa: E731
+    if kind == "flag":  # 0/1 or true/false, never a string ("0" would read as true)
+        if isinstance(v, bool) or (isinstance(v, int) and v in (0, 1)):
+            return bool(v)
+        raise ValueError(f"{path}: {key} must be 0, 1, true or false, got {v!r}")
+    if kind == "origin":
+        if not (isinstance(v, list) and len(v) in (2, 3) and all(real(x) and math.isfinite(x)
+                                                                  for x in v)):
+            raise ValueError(f"{path}: {key} must be [x, y] or [x, y, yaw] of finite numbers, "
+                             f"got {v!r}")
+        return tuple(float(x) for x in v[:2])
+    if not (real(v) and math.isfinite(v)):
+        raise ValueError(f"{path}: {key} must be a finite number, got {v!r}")
+    if kind == "positive" and not v > 0:
+        raise ValueError(f"{path}: {key} must be > 0, got {v!r}")
+    if kind == "fraction" and not 0 <= v < 1:
+        raise ValueError(f"{path}: {key} must be in [0, 1), got {v!r}")
+    return float(v)
+
+
+def read_occupancy(path: str | Path) -> dict:
+    """An occupancy grid from an image (PNG, PGM, ...), or from the ROS ``map_server`` YAML
+    that names one (its ``resolution``, ``origin``, ``negate``, ``occupied_thresh``).
+
+    Returns ``{"lightness": (rows, cols) float in [0, 1], row 0 the top of the image,
+    "resolution", "origin", "negate", "occupied_thresh"}`` (the YAML's values where it gives
+    them). A pixel is occupied when ``1 - lightness > occupied_thresh`` (``negate``:
+    ``lightness``), as ``map_server`` reads it; unknown (grey) cells count as not occupied.
+    Every image mode is normalised by its own range (8-bit 255, 16-bit 65535, bilevel 1;
+    colour: the mean of the colour channels); a mode without one (32-bit integer or float),
+    a file that is not a readable image, larger than Pillow's decompression-bomb limit, or a
+    YAML value of the wrong kind is refused, naming the file (and the key)."""
+    import warnings
+
     from PIL import Image
 
     path = Path(path)
@@ -244,17 +302,37 @@ def read_occupancy(path: str | Path) -> dict:
     if path.suffix.lower() in (".yaml", ".yml"):
         import yaml
 
-        meta = yaml.safe_load(path.read_text())
-        if "image" not in meta:
-            raise ValueError(f"{path}: an occupancy YAML needs an 'image' entry")
-        image = Path(meta["image"])
+        try:
+            meta = yaml.safe_load(path.read_text())
+        except FileNotFoundError:
+            raise ValueError(f"scenario.image: no such file {path}") from None
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+            first = (str(e).strip().splitlines() or [type(e).__name__])[0]
+            raise ValueError(f"{path}: not a readable YAML file ({first})") from None
+        if not isinstance(meta, dict) or not isinstance(meta.get("image"), str) \
+                or not meta["image"]:
+            raise ValueError(f"{path}: an occupancy YAML must be a mapping with an 'image' "
+                             f"entry (a file name), got {meta!r:.80}")
+        kinds = {"resolution": "positive", "origin": "origin", "negate": "flag",
+                 "occupied_thresh": "fraction"}
+        meta = {"image": meta["image"], **{k: _yaml_value(meta, k, path, kind)
+                                           for k, kind in kinds.items() if k in meta}}
+        image = Path(meta.pop("image"))
         path = image if image.is_absolute() else path.parent / image
     if not path.exists():
         raise ValueError(f"scenario.image: no such file {path}")
-    with Image.open(path) as im:
-        value = np.asarray(im.convert("L"), float)
-    return {"value": value, **{k: meta[k] for k in ("resolution", "origin", "negate",
-                                                     "occupied_thresh") if k in meta}}
+    try:
+        with warnings.catch_warnings():
+            # above Pillow's pixel limit it warns, above twice the limit it refuses: both here
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(path) as im:
+                im.load()
+                lightness = _lightness(im, path)
+    except (Image.DecompressionBombWarning, Image.DecompressionBombError) as e:
+        raise ValueError(f"{path}: too large an image ({e})") from None
+    except (OSError, SyntaxError) as e:  # not an image, truncated, unreadable
+        raise ValueError(f"{path}: not a readable image ({type(e).__name__}: {e})") from None
+    return {"lightness": lightness, **meta}
 
 
 def occupancy_walls(occupied: np.ndarray, resolution: float, origin) -> np.ndarray:
@@ -329,9 +407,9 @@ def make_map(key: jax.Array, spec: MapSpec) -> S.Scenario:
         grid = read_occupancy(spec.image)
         res = grid.get("resolution", spec.resolution)
         origin = grid.get("origin", spec.origin)
-        negate = bool(grid.get("negate", spec.negate))
-        thresh = float(grid.get("occupied_thresh", spec.occupied_thresh))
-        p_occ = grid["value"] / 255.0 if negate else (255.0 - grid["value"]) / 255.0
+        negate = grid.get("negate", spec.negate)
+        thresh = grid.get("occupied_thresh", spec.occupied_thresh)
+        p_occ = grid["lightness"] if negate else 1.0 - grid["lightness"]
         walls = occupancy_walls(p_occ > thresh, res, origin)
         obstacles = wall_points(walls, spec.point_spacing)
         start, target = np.asarray(spec.start, float), np.asarray(spec.target, float)

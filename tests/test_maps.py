@@ -3,6 +3,7 @@ sensing range, occupancy grids as map_server reads them, the lattice start, the 
 and the large-scene figure. No compile: every test here runs on the host."""
 
 import math
+import re
 
 import jax
 import numpy as np
@@ -149,6 +150,117 @@ def test_occupancy_points_follow_the_occupied_cells_boundary(tmp_path, fmt):
         family="occupancy", n_robots=4, image=str(tmp_path / f"floor.{fmt}"), negate=True,
         point_spacing=1.0, start=(0.0, 0.0), target=(1.0, 1.0)))
     assert len(_points(neg)) > len(pts)
+
+
+def _floor_image(mode: str) -> Image.Image:
+    """The floor of :func:`_write_map` (free 254, the dark block 20, the grey block 205) in
+    the image mode ``mode``, each mode at its own range."""
+    img = np.full((20, 30), 254, np.uint8)
+    img[5:9, 10:16] = 20
+    img[12:15, 2:5] = 205
+    if mode == "I;16":
+        return Image.fromarray(img.astype(np.uint16) * 257)  # 254 * 257: the same lightness
+    if mode == "1":
+        return Image.fromarray(img > 127)
+    if mode == "RGB":  # a coloured dark block: the mean of its channels is still dark
+        rgb = np.repeat(img[..., None], 3, -1)
+        rgb[5:9, 10:16] = (60, 0, 0)
+        return Image.fromarray(rgb)
+    if mode == "RGBA":  # alpha (half transparent) is not a colour channel
+        return Image.fromarray(np.dstack([np.repeat(img[..., None], 3, -1),
+                                          np.full((20, 30), 128, np.uint8)]))
+    if mode == "LA":
+        return Image.fromarray(np.dstack([img, np.full((20, 30), 255, np.uint8)]), "LA")
+    if mode == "P":
+        return Image.fromarray(img).convert("P")
+    return Image.fromarray(img)
+
+
+@pytest.mark.parametrize("mode, fmt", [("L", "png"), ("1", "png"), ("I;16", "png"),
+                                       ("I;16", "pgm"), ("I;16", "tiff"), ("P", "png"),
+                                       ("RGB", "png"), ("RGBA", "png"), ("LA", "png")])
+def test_every_image_mode_reads_the_same_map(tmp_path, mode, fmt):
+    """The floor in 8-bit grey, bilevel, 16-bit grey (PNG, TIFF; PGM opens 16-bit as mode I),
+    palette, colour and with alpha: the same 40 obstacle points (a 16-bit PNG once read as an
+    empty map: its values were clipped to 255, so its dark block, 20 * 257, read white)."""
+    path = tmp_path / f"floor.{fmt}"
+    _floor_image(mode).save(path)
+    grid = MP.read_occupancy(path)
+    assert grid["lightness"].shape == (20, 30)
+    assert 0.0 <= grid["lightness"].min() and grid["lightness"].max() <= 1.0
+    spec = MP.MapSpec(family="occupancy", n_robots=4, image=str(path), point_spacing=1.0,
+                      resolution=2.0, origin=(10.0, -5.0), start=(20.0, 0.0),
+                      target=(60.0, 20.0))
+    assert len(_points(MP.make_map(jax.random.PRNGKey(0), spec))) == 2 * (12 + 8)
+
+
+YAML_CASES = [
+    ("negate: '0'", "negate must be 0, 1, true or false, got '0'"),
+    ("negate: 2", "negate must be 0, 1, true or false, got 2"),
+    ("negate: yes please", "negate must be 0, 1, true or false"),
+    ("resolution: abc", "resolution must be a finite number, got 'abc'"),
+    ("resolution: -5", "resolution must be > 0, got -5"),
+    ("resolution: 0", "resolution must be > 0, got 0"),
+    ("resolution: .nan", "resolution must be a finite number, got nan"),
+    ("occupied_thresh: 1.5", "occupied_thresh must be in [0, 1), got 1.5"),
+    ("origin: [1, abc]", "origin must be [x, y] or [x, y, yaw] of finite numbers"),
+    ("origin: 5", "origin must be [x, y] or [x, y, yaw]"),
+]
+
+
+@pytest.mark.parametrize("line, message", YAML_CASES, ids=[c[0] for c in YAML_CASES])
+def test_a_map_yaml_value_of_the_wrong_kind_is_refused_naming_key_and_file(tmp_path, line,
+                                                                           message):
+    _write_map(tmp_path)
+    good = (tmp_path / "floor.yaml").read_text()
+    key = line.split(":")[0]
+    text = "".join(x for x in good.splitlines(True) if not x.startswith(key + ":"))
+    (tmp_path / "floor.yaml").write_text(text + line + "\n")
+    with pytest.raises(ValueError, match=re.escape(f"{tmp_path / 'floor.yaml'}: {message}")):
+        MP.read_occupancy(tmp_path / "floor.yaml")
+
+
+def test_negate_reads_yaml_booleans(tmp_path):
+    """negate: 1 and true flip the map, 0 and false do not."""
+    _write_map(tmp_path)
+    good = (tmp_path / "floor.yaml").read_text()
+    for value, flipped in (("0", False), ("false", False), ("1", True), ("true", True)):
+        (tmp_path / "floor.yaml").write_text(good.replace("negate: 0", f"negate: {value}"))
+        assert MP.read_occupancy(tmp_path / "floor.yaml")["negate"] is flipped
+
+
+def test_unreadable_maps_are_refused_naming_the_file(tmp_path):
+    _write_map(tmp_path, "png")
+    cases = {"empty.yaml": (b"", "an occupancy YAML must be a mapping with an 'image' entry"),
+             "list.yaml": (b"- 1\n- 2\n", "an occupancy YAML must be a mapping"),
+             "bad.yaml": (b"image: [unclosed\n", "not a readable YAML file"),
+             "noimage.yaml": (b"resolution: 1\n", "an occupancy YAML must be a mapping with"),
+             "garbage.png": (b"not a png at all", "not a readable image"),
+             "truncated.png": ((tmp_path / "floor.png").read_bytes()[:80],
+                               "not a readable image")}
+    for name, (data, message) in cases.items():
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(ValueError, match=re.escape(f"{tmp_path / name}: {message}")):
+            MP.read_occupancy(tmp_path / name)
+    (tmp_path / "missing.yaml").write_text("image: nowhere.png\n")
+    with pytest.raises(ValueError, match="scenario.image: no such file .*nowhere.png"):
+        MP.read_occupancy(tmp_path / "missing.yaml")
+    for mode in ("I", "F"):  # 32-bit integer and float: no known range of grey values
+        Image.new(mode, (4, 3)).save(tmp_path / f"wide_{mode}.tiff")
+        with pytest.raises(ValueError, match=re.escape(
+                f"{tmp_path / f'wide_{mode}.tiff'}: image mode {mode!r} (TIFF) has no known "
+                "range")):
+            MP.read_occupancy(tmp_path / f"wide_{mode}.tiff")
+
+
+def test_an_image_beyond_the_decompression_limit_is_refused(tmp_path, monkeypatch):
+    """Above Pillow's pixel limit (lowered here: a real one is 89 million pixels), refused
+    before its pixels are decoded."""
+    _write_map(tmp_path, "png")
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 100)
+    with pytest.raises(ValueError, match=re.escape(f"{tmp_path / 'floor.png'}: too large an "
+                                                   "image")):
+        MP.read_occupancy(tmp_path / "floor.png")
 
 
 def test_bad_map_specs_are_refused_naming_the_key(tmp_path):

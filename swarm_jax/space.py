@@ -4,7 +4,8 @@ A point is a dict ``{"gains.c1": value, ...}`` over the swept names; everything 
 the base value. Samplers: ``grid`` (the product of every axis' values), ``uniform``, ``sobol``
 and ``lhs`` (Latin hypercube), each on linear or log axes. Infeasible points (breaking the
 parameter rules of :func:`swarm_jax.params.param_violations`, e.g. ``-1 < c1 < c2``, or a
-user constraint such as ``"gains.r_alpha > gains.r0"``) are counted, reported and left out.
+user constraint such as ``"gains.r_alpha > gains.r0"``, an expression of the small language of
+:mod:`swarm_jax.expressions`, never run as Python) are counted, reported and left out.
 
 The designs of global sensitivity analysis (:data:`DESIGNS`, analysed by
 :mod:`swarm_jax.global_sensitivity`) are SALib's: ``saltelli`` (Saltelli's cross-sampled
@@ -19,13 +20,14 @@ axes such as ``c1 < c2`` is kept by a reparametrisation instead: an axis with
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 
 import numpy as np
 
 from swarm_jax.errors import SwarmJaxError
+from swarm_jax.expressions import Expression, ExpressionError, parse
 from swarm_jax.params import PARAM_NAMES, UNBOUNDED, Params, flat_params, param_violations
 
 SAMPLERS = ("grid", "uniform", "sobol", "lhs", "saltelli", "morris")
@@ -147,8 +149,11 @@ class Space:
                                          or not isinstance(self.levels, int) or self.levels < 2):
             raise SpaceError(f"{where}.levels must be an integer >= 2 for sampler morris, "
                              f"got {self.levels!r}")
+        if isinstance(self.constraints, str):
+            raise SpaceError(f"{where}.constraints must be a list of expressions, got the "
+                             f"text {self.constraints!r}")
         for c in self.constraints:
-            _compile_constraint(c)
+            parse_constraint(c)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -218,7 +223,7 @@ class Space:
             reasons[message] = int(mask.sum())
             bad |= mask
         for c in self.constraints:
-            ok = np.broadcast_to(_evaluate_constraint(c, flat), (n,))
+            ok = constraint_holds(c, flat, n)
             reasons[f"constraint {c!r}"] = int((~ok).sum())
             bad |= ~ok
         keep = ~bad
@@ -236,32 +241,35 @@ class Space:
         return {k: np.asarray(v)[keep] for k, v in raw.items()}, report
 
 
-_ALLOWED = {"abs": np.abs, "min": np.minimum, "max": np.maximum, "sqrt": np.sqrt,
-            "log": np.log, "exp": np.exp}
+CONSTRAINTS = "sweep.space.constraints"
 
 
-def _namespace(flat: dict[str, np.ndarray]) -> dict:
-    groups: dict[str, dict] = {}
-    for k, v in flat.items():
-        g, _, leaf = k.partition(".")
-        groups.setdefault(g, {})[leaf] = v
-    return {g: SimpleNamespace(**d) for g, d in groups.items()} | _ALLOWED
+def parse_constraint(expr: str, where: str = CONSTRAINTS) -> Expression:
+    """A constraint checked against the expression language of :mod:`swarm_jax.expressions`
+    over the parameter names (``gains.r_alpha > gains.r0``), and found to be a condition (it
+    gives booleans at a probe point). Nothing of it is run as Python; a constraint outside the
+    language is a :class:`SpaceError` naming ``where``, the expression and the construct."""
+    if not isinstance(expr, str):
+        raise SpaceError(f"{where}: a constraint must be text, got {type(expr).__name__} "
+                         f"{expr!r}")
+    return _parse_constraint(expr, where)
 
 
-def _compile_constraint(expr: str):
+@functools.lru_cache(maxsize=256)
+def _parse_constraint(expr: str, where: str) -> Expression:
     try:
-        code = compile(expr, "<constraint>", "eval")
-    except SyntaxError as e:
-        raise SpaceError(f"sweep.space.constraints: cannot parse {expr!r}: {e.msg}") from None
-    probe = {k: np.ones(1) for k in PARAM_NAMES}
+        parsed = parse(expr, PARAM_NAMES, where)
+        parsed.holds({k: np.ones(1) for k in PARAM_NAMES}, 1)
+    except ExpressionError as e:
+        raise SpaceError(str(e)) from None
+    return parsed
+
+
+def constraint_holds(expr: str, flat: dict[str, np.ndarray], size: int,
+                     where: str = CONSTRAINTS) -> np.ndarray:
+    """``(size,)`` bool: where the constraint ``expr`` holds over the flat parameters
+    ``flat`` (``name -> (size,)`` or scalar)."""
     try:
-        eval(code, {"__builtins__": {}}, _namespace(probe))  # noqa: S307 - names are ours only
-    except Exception as e:  # noqa: BLE001 - any failure is a bad constraint
-        raise SpaceError(f"sweep.space.constraints: {expr!r} does not evaluate "
-                         f"({type(e).__name__}: {e}); use names like gains.c1") from None
-    return code
-
-
-def _evaluate_constraint(expr: str, flat: dict[str, np.ndarray]) -> np.ndarray:
-    code = _compile_constraint(expr)
-    return np.asarray(eval(code, {"__builtins__": {}}, _namespace(flat)), bool)  # noqa: S307
+        return parse_constraint(expr, where).holds(flat, size)
+    except ExpressionError as e:
+        raise SpaceError(str(e)) from None

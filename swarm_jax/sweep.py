@@ -58,7 +58,7 @@ from swarm_jax.params import (
     replace_flat,
 )
 from swarm_jax.rollout import LANES, jit, make_rollout
-from swarm_jax.space import Space
+from swarm_jax.space import Space, parse_constraint
 
 MANIFEST = "manifest.json"
 RESULTS = "results.parquet"
@@ -260,7 +260,39 @@ def _check_manifest(m, path: Path) -> dict:
         for key, kind in (("file", str), ("reading", str), ("chunk", int), ("rows", int),
                           ("sha256", str)):
             need(rec, key, kind, f"chunks[{name!r}].")
+    if "definition" in m:
+        _check_definition(need(m, "definition", dict), path)
     return m
+
+
+def _check_definition(d: dict, path: Path) -> None:
+    """Refuse a recorded study definition that would run anything when rebuilt: a constraint
+    outside the expression language (:func:`swarm_jax.space.parse_constraint`; nothing of it
+    is ever run as Python, this refuses it before anything else reads the manifest) or an
+    OmegaConf interpolation ``${...}`` (a definition is recorded resolved, so it has none)."""
+
+    def walk(v, where):
+        if isinstance(v, dict):
+            for k, x in v.items():
+                walk(x, f"{where}.{k}")
+        elif isinstance(v, list):
+            for i, x in enumerate(v):
+                walk(x, f"{where}[{i}]")
+        elif isinstance(v, str) and "${" in v:
+            raise _damaged(path, f"{where} holds an interpolation ({v[:60]!r}); a recorded "
+                                 "definition is resolved")
+
+    walk(d, "definition")
+    sweep = d.get("sweep")
+    space = sweep.get("space") if isinstance(sweep, dict) else None
+    constraints = space.get("constraints", []) if isinstance(space, dict) else []
+    if not isinstance(constraints, list):
+        raise _damaged(path, "'definition.sweep.space.constraints' is not a list")
+    for i, c in enumerate(constraints):
+        try:
+            parse_constraint(c, f"definition.sweep.space.constraints[{i}]")
+        except SwarmJaxError as e:
+            raise _damaged(path, str(e)) from None
 
 
 def _read(path: Path) -> bytes | None:

@@ -196,6 +196,10 @@ SIMULATE_CASES = [
      "scenario.rotation_dir must be +1 (cw) or -1 (ccw) for every active obstacle"),
     (lambda: (sj.Params(), _scn(obstacle_vx=np.array([np.inf, 0.0], np.float32))),
      "scenario.obstacle_vx has non-finite velocities"),
+    (lambda: (sj.Params(), _scn(robot_mask=np.zeros(4, bool))),
+     "scenario.robot_mask has no active robot: an empty swarm is no scenario"),
+    (lambda: (sj.Params(), S.stack([_scn(), _scn(robot_mask=np.zeros(4, bool))])),
+     "scenario.robot_mask has no active robot at batch index [[1]]"),
     (lambda: (replace_flat(sj.Params(), **{"gains.c1": 3.0}), _scn()),
      "gains.c1 must be < gains.c2"),
     (lambda: (replace_flat(sj.Params(), **{"gains.k_op": 1e39}), _scn()),
@@ -321,7 +325,8 @@ STUDY_CASES = [
     ("sweep.space.axes.0.high=1e39", "sweep.space.axes[0] (gains.c1): gains.c1 overflows "
                                      "float32"),
     ("sweep.space.axes.1.low=1e-40", "sweep.space.axes[1] (gains.c2): gains.c2 underflows"),
-    ("sweep.space.constraints=[nonsense]", "sweep.space.constraints: 'nonsense' does not"),
+    ("sweep.space.constraints=[nonsense]", "sweep.space.constraints: 'nonsense' is refused: "
+                                         "unknown name 'nonsense'"),
     ("sweep.readings=[{name:a,overrides:{nosuch:1}}]",
      "sweep.readings[0] (a).overrides: unknown model keys ['nosuch']"),
     ("sweep.readings=[{name:a,gains:{nosuch:1}}]",
@@ -369,6 +374,61 @@ EXECUTION_CASES = [
 def test_execution_options_are_refused_naming_the_key(app, overrides, message):
     with pytest.raises(C.ConfigError, match="^" + re.escape(message)):
         C.execution(_compose(app, *overrides.split()))
+
+
+# ------------------------------------------------------------------------------------------
+# 5b. conditions (constraints, --where): parsed, never run; the construct named
+
+CONDITION_CASES = [
+    ("gains.nosuch > 1", "is refused: unknown name 'gains.nosuch'"),
+    ("gains.c1 <", "cannot be parsed (invalid syntax)"),
+    ("gains.c1 + 1", "is not a condition: it gives float64 values"),
+    ("gains.c1 == 'a'", "is refused: the string 'a': no strings here"),
+    ("().__class__.__base__.__subclasses__()", "is refused: a call of ().__class__.__base__"),
+    ("__import__('os').system('touch MARKER') == 0", "is refused: a call of __import__('os')"),
+    ("gains.c1.__class__ == 0", "is refused: unknown name 'gains.c1.__class__'"),
+    ("(lambda: 0)() == 0", "is refused: a call of lambda: 0"),
+    ("[x for x in (1,)] == 0", "is refused: comprehension is not part of the language"),
+    ("gains.c1[0] > 0", "is refused: subscript is not part of the language"),
+    ("f'{gains.c1}' == 0", "is refused: f-string is not part of the language"),
+    ("abs(x=gains.c1) > 0", "is refused: keyword arguments in the call of abs"),
+    ("max(*gains.c1) > 0", "is refused: starred arguments in the call of max"),
+    ("open('MARKER') == 0", "is refused: a call of open"),
+    ("gains.c1 > @limit", "is refused: '@' (a variable of the caller) is not part of"),
+]
+
+
+@pytest.mark.parametrize("text, reason", CONDITION_CASES, ids=[t for t, _ in CONDITION_CASES])
+def test_a_constraint_outside_the_language_is_refused_naming_the_construct(text, reason,
+                                                                           tmp_path):
+    from swarm_jax.space import Axis, Space
+
+    marker = tmp_path / "ran"
+    text = text.replace("MARKER", str(marker))
+    _raises(lambda: Space(axes=(Axis("gains.c1", 0, 1, num=2),), constraints=(text,)),
+            f"sweep.space.constraints: {text!r} {reason}")
+    assert not marker.exists()
+
+
+WHERE_CASES = [c for c in CONDITION_CASES if "the string" not in c[1]] + [
+    ("escaped == @__builtins__", "is refused: '@' (a variable of the caller)"),
+    ("scenario.name == 'u_trap' + 'x'", "is refused: the string 'u_trap' outside a comparison"),
+    ("scenario.name in scenario.name", "is refused: 'in' needs a bracketed list of literals"),
+]
+
+
+@pytest.mark.parametrize("text, reason", WHERE_CASES, ids=[t for t, _ in WHERE_CASES])
+def test_a_where_outside_the_language_is_refused_naming_the_construct(text, reason, tmp_path):
+    import pandas as pd
+
+    from swarm_jax.cli.replay import where_mask
+
+    marker = tmp_path / "ran"
+    text = text.replace("MARKER", str(marker))
+    df = pd.DataFrame({"gains.c1": [0.5, 1.0], "escaped": [0.0, 1.0],
+                       "scenario.name": ["u_trap", "wall"]})
+    _raises(lambda: where_mask(df, text), f"--where: {text!r} {reason}")
+    assert not marker.exists()
 
 
 # ------------------------------------------------------------------------------------------
@@ -429,6 +489,7 @@ def test_a_bug_is_not_refused_as_bad_input():
 
 APPS = {"sim": "swarm_jax.cli.sim", "sweep": "swarm_jax.cli.sweep",
         "merge": "swarm_jax.cli.merge", "report": "swarm_jax.cli.report",
+        "replay": "swarm_jax.cli.replay",
         "search": "swarm_jax.cli.search", "calibrate": "swarm_jax.cli.calibrate"}
 
 
@@ -464,6 +525,16 @@ def _cli_cases(tmp: str):
                                 f"error: {tmp}/multi/shard0/manifest.json is damaged", 2, {}),
         "merge_missing": ("merge", [f"{tmp}/nowhere"], f"error: {tmp}/nowhere does not exist",
                           2, {}),
+        # a received study whose manifest's constraint is a payload: refused, never run
+        "replay_payload_manifest": ("replay", [f"{tmp}/payload", "--variant", "0"],
+                                    PAYLOAD_REFUSAL.format(d=f"{tmp}/payload"), 2, {}),
+        "report_payload_manifest": ("report", [f"{tmp}/payload"],
+                                    PAYLOAD_REFUSAL.format(d=f"{tmp}/payload"), 2, {}),
+        "merge_payload_shard": ("merge", [f"{tmp}/payload_multi"],
+                                PAYLOAD_REFUSAL.format(d=f"{tmp}/payload_multi/shard0"), 2, {}),
+        "sweep_resume_payload": ("sweep", ["sweep=ci_smoke", "execution.cpu_devices=0",
+                                           f"hydra.run.dir={tmp}/payload"],
+                                 PAYLOAD_REFUSAL.format(d=f"{tmp}/payload"), 2, {}),
         "search_group": ("search", ["search=nosuch"], "error: search=nosuch: no such option",
                          2, {}),
         "calibrate_cpu_devices": ("calibrate", ["execution.cpu_devices=-1"],
@@ -471,11 +542,30 @@ def _cli_cases(tmp: str):
     }
 
 
+PAYLOAD_REFUSAL = ("error: {d}/manifest.json is damaged: definition.sweep.space.constraints[0]: "
+                   "\"__import__('os').system('touch ")
+
+
+def _payload_manifest(marker: str) -> bytes:
+    """A manifest of the structure swarm-sweep writes, its recorded constraint a payload."""
+    import json
+
+    return json.dumps({
+        "study": "received", "study_id": "0123456789abcdef", "shard": {"count": 1, "index": 0},
+        "execution": {"chunk_size": 64}, "n_points": 1, "n_scenarios": 1,
+        "readings": ["paper_calibrated"], "complete": True, "timing": [], "chunks": {},
+        "definition": {"sweep": {"name": "received", "space": {
+            "axes": [], "constraints": [f"__import__('os').system('touch {marker}') == 0"]}}},
+    }).encode()
+
+
 @pytest.fixture(scope="module")
 def cli_results(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("cli")
+    payload = _payload_manifest(f"{tmp}/payload_ran")
     for name, data in (("garbage", b"\x00\xff not json {"), ("empty", b""),
-                       ("multi/shard0", b'{"study": ')):
+                       ("multi/shard0", b'{"study": '), ("payload", payload),
+                       ("payload_multi/shard0", payload)):
         (tmp / name).mkdir(parents=True)
         (tmp / name / "manifest.json").write_bytes(data)
     (tmp / "results.parquet").write_bytes(b"PAR1 no table PAR1")
@@ -503,6 +593,13 @@ def test_the_command_line_refuses_in_one_line_with_status_2(name, cli_results):
     assert stderr.startswith(start), stderr
     assert stderr.count("\n") == 1 and stderr.endswith("\n"), stderr  # one line
     assert "Traceback" not in stdout + stderr
+
+
+def test_no_payload_of_a_received_manifest_ran(cli_results):
+    tmp, out = cli_results
+    assert all(out[name][0] == 2 for name in out if "payload" in name)
+    assert not os.path.exists(f"{tmp}/payload_ran")
+    assert not os.path.exists(f"{tmp}/payload_multi/results.parquet")
 
 
 def test_a_refused_sweep_leaves_the_damaged_directory_alone(cli_results):

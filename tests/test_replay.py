@@ -74,8 +74,10 @@ def test_cli_replays_a_query_and_writes_figures(study_dir, tmp_path, capsys):
 @pytest.mark.parametrize("args, message", [
     (["--variant", "28"], "--variant [28]: not in the study, whose variant ids are 0..27"),
     (["--variant", "-1"], "--variant [-1]: not in the study"),
-    (["--where", "gains.c2 >"], "is not a query over the results table (SyntaxError"),
-    (["--where", "no_such_metric > 1"], "is not a query over the results table"),
+    (["--where", "gains.c2 >"], "--where: 'gains.c2 >' cannot be parsed (invalid syntax)"),
+    (["--where", "no_such_metric > 1"], "--where: 'no_such_metric > 1' is refused: unknown "
+                                        "name 'no_such_metric'"),
+    (["--where", "gains.c2 + 1"], "is not a condition: it gives float64 values"),
     (["--where", "gains.c2 > 100"], "matches no variant of the study"),
     (["--reading", "nope", "--variant", "1"], "not readings of the study"),
     ([], "is a study: choose its variants with --variant K or --where QUERY"),
@@ -86,6 +88,102 @@ def test_bad_choices_are_refused_in_one_line(study_dir, capsys, args, message):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1, err
     assert not (study_dir / "replay").exists()
+
+
+# ------------------------------------------------------------------------------------------
+# Nothing typed or read from a study directory runs as code: --where is parsed (never
+# DataFrame.query), a manifest's constraints are parsed before anything else reads it
+
+def _payloads(marker):
+    """Escapes that would leave ``marker`` if run (eval with empty builtins, pandas' ``@``)."""
+    from test_expressions import MARKER, SUBCLASSES_WALK
+
+    return {"subclasses": SUBCLASSES_WALK.replace(MARKER, str(marker)),
+            "import": f"__import__('os').system('touch {marker}') == 0",
+            "at_local": "escaped == @__builtins__",
+            "at_call": f"@__import__('os').system('touch {marker}') == 0",
+            "lambda": f"(lambda: __import__('os').system('touch {marker}'))() == 0",
+            "attribute": "gains.c2.__class__ == 0"}
+
+
+@pytest.mark.parametrize("name", list(_payloads("M")))
+def test_where_payloads_are_refused_and_nothing_runs(study_dir, tmp_path, capsys, name):
+    marker = tmp_path / "ran"
+    text = _payloads(marker)[name]
+    assert RP.main([str(study_dir), "--where", text, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --where: ") and " is refused: " in err, err
+    assert err.count("\n") == 1
+    assert not marker.exists() and not (tmp_path / "out").exists()
+
+
+def test_where_keeps_the_documented_syntax(study_dir):
+    """Bare and backticked dotted names, strings, and/or/not, &, |, ~, in: the rows pandas
+    selects for the same condition."""
+    df = R.load(study_dir)
+    want = df[((df["escaped"] == 0) & (df["gains.c2"] > 2)) | ~df["success"]
+              & df["scenario.name"].isin(["u_trap"])]
+    for text in ("escaped == 0 and gains.c2 > 2 or not success and "
+                 "`scenario.name` in ['u_trap']",
+                 "(escaped == 0) & (`gains.c2` > 2) | ~success & (scenario.name == 'u_trap')"):
+        got = df[RP.where_mask(df, text)]
+        assert 0 < len(got) < len(df)
+        pd.testing.assert_frame_equal(got, want)
+
+
+def _tampered_study(study_dir, tmp_path, constraint):
+    """A copy of the study whose manifest's recorded definition carries ``constraint``."""
+    import shutil
+
+    d = tmp_path / "received"
+    shutil.copytree(study_dir, d, ignore=shutil.ignore_patterns("replay"))
+    m = json.loads((d / "manifest.json").read_text())
+    m["definition"]["sweep"]["space"]["constraints"] = [constraint]
+    (d / "manifest.json").write_text(json.dumps(m))
+    return d
+
+
+@pytest.mark.parametrize("name", ["subclasses", "import", "lambda"])
+def test_a_payload_in_a_received_manifest_runs_nowhere(study_dir, tmp_path, capsys, name):
+    """A study directory someone sent, its manifest's constraint a payload: replaying,
+    reporting, merging, loading or analysing it refuses it in one line naming the file, and
+    the payload never runs (it once ran during ``swarm-replay STUDY --variant 0``, before the
+    study id check)."""
+    from swarm_jax import global_sensitivity as GS
+    from swarm_jax.cli import merge, report
+
+    marker = tmp_path / "ran"
+    d = _tampered_study(study_dir, tmp_path, _payloads(marker)[name])
+    damaged = f"error: {d / 'manifest.json'} is damaged: definition.sweep.space.constraints[0]: "
+    (tmp_path / "multi").mkdir()
+    d.rename(tmp_path / "multi" / "shard0")
+    shard = tmp_path / "multi" / "shard0"
+    damaged = damaged.replace(str(d), str(shard))
+    for main, args in ((RP.main, [str(shard), "--variant", "0"]),
+                       (RP.main, [str(shard), "--where", "escaped == 0"]),
+                       (report.main, [str(shard)]), (merge.main, [str(tmp_path / "multi")])):
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(damaged) and " is refused: " in err and err.count("\n") == 1, err
+    for load in (lambda: R.load(shard), lambda: GS.design_space(shard)):
+        with pytest.raises(ValueError, match="is damaged: definition.sweep.space.constraints"):
+            load()
+    assert not marker.exists()
+    assert not (shard / "replay").exists() and not (tmp_path / "multi" / "results.parquet"
+                                                    ).exists()
+
+
+def test_a_manifest_with_an_interpolation_is_refused(study_dir, tmp_path, capsys):
+    """A recorded definition is resolved: an OmegaConf interpolation in it (which rebuilding
+    the study would resolve: environment variables, resolvers) is refused naming the key."""
+    d = _tampered_study(study_dir, tmp_path, "gains.c1 < 1")
+    m = json.loads((d / "manifest.json").read_text())
+    m["definition"]["sweep"]["name"] = "${oc.env:HOME}"
+    (d / "manifest.json").write_text(json.dumps(m))
+    assert RP.main([str(d), "--variant", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {d / 'manifest.json'} is damaged: definition.sweep.name "
+                          "holds an interpolation ('${oc.env:HOME}')"), err
 
 
 def test_stored_run_is_redrawn_without_simulating(tmp_path, monkeypatch, capsys):

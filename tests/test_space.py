@@ -1,5 +1,7 @@
 """Parameter spaces: samplers, constraints, and refusals naming the key."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -48,9 +50,9 @@ def test_user_constraint_filters():
     (dict(axes=(Axis("gains.c1", 0, 1),), sampler="sobol", n=0), "sample count"),
     (dict(axes=(Axis("gains.c1", 0, 1, num=2),), sampler="halton"), "sampler must be one of"),
     (dict(axes=(Axis("gains.k_1j", 0.0, 1, num=2, log=True),)), "log axis needs low > 0"),
-    (dict(axes=(Axis("gains.c1", 0, 1, num=2),), constraints=("gains.c1 <",)), "cannot parse"),
+    (dict(axes=(Axis("gains.c1", 0, 1, num=2),), constraints=("gains.c1 <",)), "cannot be parsed"),
     (dict(axes=(Axis("gains.c1", 0, 1, num=2),), constraints=("gainz.c1 < 1",)),
-     "does not evaluate"),
+     "unknown name .gainz.c1."),
 ])
 def test_bad_spaces_are_refused(kwargs, message):
     with pytest.raises(SpaceError, match=message):
@@ -142,3 +144,36 @@ def test_an_offset_on_a_grid_shears_it():
     pts, report = space.points(Params())
     assert report["infeasible"] == 0
     np.testing.assert_array_equal(pts["gains.c2"], [0.5, 1.0, 1.0, 1.5, 1.5, 2.0])
+
+
+def test_a_constraint_is_parsed_never_run(tmp_path):
+    """The escape from eval with empty builtins (it reaches os.system) and other code in a
+    constraint: refused naming the construct, before anything is evaluated (no marker file)."""
+    from test_expressions import MARKER, SUBCLASSES_WALK
+
+    marker = tmp_path / "ran"
+    axes = (Axis("gains.c1", 0, 1, num=2),)
+    for text, construct in [(SUBCLASSES_WALK, "a call of [c for c in"),
+                            (f"__import__('os').system('touch {MARKER}') == 0",
+                             "a call of __import__('os').system"),
+                            ("gains.c1.__class__ == 0", "unknown name 'gains.c1.__class__'"),
+                            ("gains.r_alpha > 'gains.r0'", "the string 'gains.r0'")]:
+        with pytest.raises(SpaceError, match=r"^sweep\.space\.constraints: .* is refused: "
+                           + re.escape(construct)):
+            Space(axes=axes, constraints=(text.replace(MARKER, str(marker)),))
+    assert not marker.exists()
+
+
+def test_constraints_combine_with_and_or_not_element_wise():
+    """and / or / not over the sampled points (with eval they failed on arrays of more than one
+    point: the truth value of an array is ambiguous)."""
+    space = Space(axes=(Axis("gains.c1", -0.5, 1.5, num=5), Axis("gains.c2", 0.5, 2.5, num=5)),
+                  constraints=("gains.c1 > 0 and not gains.c2 > 2 or gains.c1 == -0.5",))
+    pts, report = space.points(Params())
+    c1, c2 = np.meshgrid(np.linspace(-0.5, 1.5, 5), np.linspace(0.5, 2.5, 5), indexing="ij")
+    keep = (((c1 > 0) & ~(c2 > 2)) | (c1 == -0.5)) & (c1 < c2)  # and the rule c1 < c2
+    assert 0 < keep.sum() < 25
+    assert np.array_equal(pts["gains.c1"], c1[keep]) and np.array_equal(pts["gains.c2"],
+                                                                         c2[keep])
+    assert report["reasons"]["constraint 'gains.c1 > 0 and not gains.c2 > 2 or gains.c1 == "
+                             "-0.5'"] > 0

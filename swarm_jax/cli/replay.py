@@ -11,8 +11,10 @@ to it, or into --out DIR.
 
 A study directory of swarm-sweep (or the multirun directory of its shards) is rebuilt from the
 definition its manifest records; the chosen variants (--variant K, repeatable, the table's
-variant ids; or --where, a pandas query over the results table, where dotted names such as
-gains.c2 may be written bare) are simulated again from their rows, with their trajectory
+variant ids; or --where, a condition over the columns of the results table, in the small
+expression language of the constraints: names, numbers, quoted strings, arithmetic,
+comparisons, and/or/not; dotted names such as gains.c2 written bare or in backticks; never
+run as code) are simulated again from their rows, with their trajectory
 recorded, through the same program layout as the sweep (parameters gathered inside the
 compiled program, the batch padded to 64 lanes). Their metrics equal their rows bit for bit,
 which each replay checks and prints. Each variant's figures and trajectory.nc go to
@@ -27,7 +29,6 @@ import argparse
 import dataclasses
 import functools
 import json
-import re
 import sys
 import warnings
 from pathlib import Path
@@ -67,8 +68,16 @@ def replay_run(path: Path, out_dir: Path | None, animate: bool, snapshots: int |
     if lacking:
         raise ReplayError(f"{src} records no parameters {lacking}: its figures cannot be drawn")
     if snapshots is None:
-        cfg = OmegaConf.create(ds.attrs.get("config") or "{}")
-        snapshots = int(cfg.get("snapshots", 5))
+        # the stored config's value as written: unresolved (an interpolation is not a count)
+        try:
+            cfg = OmegaConf.to_container(OmegaConf.create(ds.attrs.get("config") or "{}"))
+        except Exception as e:  # noqa: BLE001 - any YAML or OmegaConf error: a damaged file
+            raise ReplayError(f"{src}: its config attribute is not a readable YAML mapping "
+                              f"({type(e).__name__})") from None
+        snapshots = cfg.get("snapshots", 5) if isinstance(cfg, dict) else 5
+        if isinstance(snapshots, bool) or not isinstance(snapshots, int) or snapshots < 0:
+            raise ReplayError(f"{src}: its config's snapshots must be an integer >= 0, got "
+                              f"{snapshots!r}")
     metrics = {k: float(v) for k, v in store.metrics_of(ds).items()}
     return write_figures(out_dir or src.parent, store.scenario_of(ds), store.trajectory_of(ds),
                          params, metrics, ds.attrs.get("title", ""), snapshots, animate)
@@ -119,20 +128,27 @@ def rebuild_study(manifest: dict):
     return study
 
 
-def _backtick_dotted(expr: str, columns) -> str:
-    """``gains.c2 > 2`` -> ```gains.c2` > 2`` for every dotted column name (pandas would read
-    ``gains.c2`` as an attribute of ``gains``); names already in backticks are left alone."""
-    for c in sorted((c for c in columns if "." in c), key=len, reverse=True):
-        expr = re.sub(rf"(?<![\w.`]){re.escape(c)}(?![\w`])", f"`{c}`", expr)
-    return expr
+def where_mask(df, where: str) -> np.ndarray:
+    """``(len(df),)`` bool: the rows of the table ``df`` where the condition ``where`` holds,
+    in the expression language of :mod:`swarm_jax.expressions` over the table's columns
+    (strings allowed in comparisons). Parsed and checked before anything is evaluated, never
+    run as Python (nor handed to ``DataFrame.query``, whose ``@`` names reach the caller's
+    variables); refused with a :class:`ReplayError` naming the construct."""
+    from swarm_jax import expressions as X
+
+    try:
+        expr = X.parse(where, (str(c) for c in df.columns), "--where", strings=True)
+        return expr.holds({c: df[c].to_numpy() for c in expr.names}, len(df))
+    except X.ExpressionError as e:
+        raise ReplayError(str(e)) from None
 
 
 def select(df, manifest: dict, variants: list[int] | None, where: str | None,
            readings: list[str] | None):
     """The rows of ``df`` to replay: variant ids ``variants`` (in every reading, or those of
-    ``readings``), or the rows that satisfy the pandas query ``where``. Raises
-    :class:`ReplayError` for an id not in the study, an unknown reading, a malformed query or
-    one that matches nothing."""
+    ``readings``), or the rows where the condition ``where`` holds (:func:`where_mask`).
+    Raises :class:`ReplayError` for an id not in the study, an unknown reading, a condition
+    outside the language or one that matches nothing."""
     if readings:
         unknown = sorted(set(readings) - set(manifest["readings"]))
         if unknown:
@@ -150,15 +166,7 @@ def select(df, manifest: dict, variants: list[int] | None, where: str | None,
         if absent:  # in the study, not in a partial table
             raise ReplayError(f"--variant {absent}: not in the table (the study is partial)")
         return rows
-    expr = _backtick_dotted(where, df.columns)
-    try:
-        rows = df.query(expr)
-    # pandas reports a bad query through many types (SyntaxError, an undefined name, a
-    # TypeError of mixed operands, a KeyError of a non-boolean result): each is bad input here
-    except Exception as e:  # noqa: BLE001
-        first = (str(e).strip().splitlines() or [type(e).__name__])[0]
-        raise ReplayError(f"--where {where!r} is not a query over the results table "
-                          f"({type(e).__name__}: {first})") from None
+    rows = df[where_mask(df, where)]
     if rows.empty:
         raise ReplayError(f"--where {where!r} matches no variant of the study")
     return rows
@@ -308,8 +316,9 @@ def main(argv: list[str] | None = None) -> int:
     pick.add_argument("--variant", type=int, action="append", metavar="K",
                       help="a variant id of the study's table (repeatable)")
     pick.add_argument("--where", metavar="QUERY",
-                      help="a pandas query over the results table, e.g. "
-                           "'escaped == 0 and gains.c2 > 2'")
+                      help="a condition over the results table's columns, e.g. "
+                           "'escaped == 0 and gains.c2 > 2' (names, numbers, quoted "
+                           "strings, arithmetic, comparisons, and/or/not; docs/replay.md)")
     ap.add_argument("--reading", action="append", metavar="NAME",
                     help="only this reading of the study (repeatable; default: every one)")
     ap.add_argument("--out", type=Path, metavar="DIR",

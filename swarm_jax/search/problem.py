@@ -40,7 +40,7 @@ from swarm_jax.params import (
 )
 from swarm_jax.rollout import jit
 from swarm_jax.search.objectives import Weights, point_objectives
-from swarm_jax.space import Axis, _evaluate_constraint
+from swarm_jax.space import Axis, constraint_holds
 from swarm_jax.sweep import make_chunk_fn
 
 
@@ -115,7 +115,7 @@ class Problem:
         for _, bad in param_violations(flat):
             ok &= ~bad
         for c in self.constraints:
-            ok &= np.broadcast_to(_evaluate_constraint(c, flat), (n,))
+            ok &= constraint_holds(c, flat, n, "search.space.constraints")
         return ok
 
 

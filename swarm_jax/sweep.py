@@ -282,7 +282,10 @@ def _check_definition(d: dict, path: Path) -> None:
             raise _damaged(path, f"{where} holds an interpolation ({v[:60]!r}); a recorded "
                                  "definition is resolved")
 
-    walk(d, "definition")
+    try:
+        walk(d, "definition")
+    except RecursionError:
+        raise _damaged(path, "its definition is nested too deeply") from None
     sweep = d.get("sweep")
     space = sweep.get("space") if isinstance(sweep, dict) else None
     constraints = space.get("constraints", []) if isinstance(space, dict) else []
@@ -324,6 +327,8 @@ def read_manifest(out_dir: Path) -> dict | None:
     except json.JSONDecodeError as e:
         raise _damaged(p, f"not valid JSON ({e.msg} at line {e.lineno} column {e.colno})"
                        ) from None
+    except RecursionError:
+        raise _damaged(p, "its JSON is nested too deeply") from None
     return _check_manifest(m, p)
 
 

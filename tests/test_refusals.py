@@ -595,6 +595,14 @@ def test_the_command_line_refuses_in_one_line_with_status_2(name, cli_results):
     assert "Traceback" not in stdout + stderr
 
 
+def test_a_manifest_nested_too_deeply_is_damaged(tmp_path):
+    from swarm_jax.sweep import read_manifest
+
+    (tmp_path / "manifest.json").write_text("[" * 100_000 + "]" * 100_000)
+    _raises(lambda: read_manifest(tmp_path), f"{tmp_path / 'manifest.json'} is damaged: its "
+            "JSON is nested too deeply")
+
+
 def test_no_payload_of_a_received_manifest_ran(cli_results):
     tmp, out = cli_results
     assert all(out[name][0] == 2 for name in out if "payload" in name)

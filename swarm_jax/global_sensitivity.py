@@ -22,6 +22,7 @@ factor ``"gains.c2 - gains.c1"``; then ``gains.c1`` varies at a fixed offset.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -50,7 +51,6 @@ def design_space(source) -> Space:
     ``manifest.json`` (its ``definition.sweep.space``)."""
     from swarm_jax.config import space_of
     from swarm_jax.results import shard_dirs
-    from swarm_jax.sweep import read_manifest
 
     if isinstance(source, Space):
         return source
@@ -60,10 +60,11 @@ def design_space(source) -> Space:
     candidates = [path, *shard_dirs(path)] if path.is_dir() else []
     for d in candidates:
         if (d / "manifest.json").is_file():
-            manifest = read_manifest(d)  # checked: its constraints parse, nothing is run
-            if not isinstance(manifest.get("definition", {}).get("sweep"), dict):
-                raise DesignError(f"{d / 'manifest.json'} records no study definition")
-            return space_of(manifest["definition"]["sweep"]["space"])
+            manifest = json.loads((d / "manifest.json").read_text())
+            try:  # its constraints are parsed, never run (swarm_jax.expressions)
+                return space_of(manifest["definition"]["sweep"]["space"])
+            except SwarmJaxError as e:
+                raise DesignError(f"{d / 'manifest.json'}: {e}") from None
     raise DesignError(f"{source}: no manifest.json of a study there; give the study's Space "
                       f"(swarm_jax.config.space_of) instead")
 

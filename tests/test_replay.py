@@ -2,6 +2,7 @@
 rows with the same bits as the sweep; refusals."""
 
 import json
+import re
 
 import numpy as np
 import pandas as pd
@@ -165,9 +166,11 @@ def test_a_payload_in_a_received_manifest_runs_nowhere(study_dir, tmp_path, caps
         assert main(args) == 2
         err = capsys.readouterr().err
         assert err.startswith(damaged) and " is refused: " in err and err.count("\n") == 1, err
-    for load in (lambda: R.load(shard), lambda: GS.design_space(shard)):
-        with pytest.raises(ValueError, match="is damaged: definition.sweep.space.constraints"):
-            load()
+    with pytest.raises(ValueError, match="is damaged: definition.sweep.space.constraints"):
+        R.load(shard)
+    with pytest.raises(GS.DesignError, match=re.escape(f"{shard / 'manifest.json'}: sweep.space."
+                                                       "constraints: ") + ".* is refused: "):
+        GS.design_space(shard)
     assert not marker.exists()
     assert not (shard / "replay").exists() and not (tmp_path / "multi" / "results.parquet"
                                                     ).exists()

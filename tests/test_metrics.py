@@ -158,15 +158,21 @@ N_ARRAY, N_STEPS, EVERY, SKIN = 70, 12, 3, 6.0
 
 
 def _scripted_states(rng):
-    """``(p, v)``, complex ``(N_STEPS + 1, 70)``: a lattice swarm (pitch 20 = r0) in a random
-    walk, with robot 18 brought 1.5 beside robot 17 at steps 2-4 and 8-9 (two contact
-    episodes) and robot 45 walking round an obstacle 0.5 from its lattice place."""
+    """``(p, v)``, complex ``(N_STEPS + 1, 70)``: a lattice swarm (pitch 19.5, every lattice
+    neighbour linked) in a small random walk, with robot 18 brought 1.5 beside robot 17 at
+    steps 2-4 and 8-9 (two contact episodes), robot 33 wandering wide (its links come and go)
+    and robot 45 brought 0.5 from an obstacle (2 from its lattice place) at steps 6 and 11
+    (two more)."""
     from swarm_jax.scenarios import lattice
 
-    base = np.asarray(lattice(N_ARRAY, 20.0))
-    pos = base[None] + np.cumsum(rng.normal(0.0, 0.4, (N_STEPS + 1, N_ARRAY, 2)), axis=0)
+    base = np.asarray(lattice(N_ARRAY, 19.5))
+    walk = rng.normal(0.0, 0.05, (N_STEPS + 1, N_ARRAY, 2))
+    walk[:, 33] *= 40.0
+    pos = base[None] + np.cumsum(walk, axis=0)
     for t in (2, 3, 4, 8, 9):
         pos[t, 18] = pos[t, 17] + (1.5, 0.0)
+    for t in (6, 11):
+        pos[t, 45] = base[45] + (1.5, 0.0)
     p = pos[..., 0] + 1j * pos[..., 1]
     v = np.concatenate([np.zeros((1, N_ARRAY)), np.diff(p, axis=0) / DT])
     return base, p, v
@@ -175,12 +181,12 @@ def _scripted_states(rng):
 def _masked_batch(base):
     """The scenario once per robot count: the first ``b`` robots active (``b = 0 .. 70``,
     ``b = 0`` an empty swarm, as a padded batch entry may be), then the last ``b``
-    (``b = 1 .. 70``). Obstacles: one 0.5 from robot 45's place (contacts), a few within
+    (``b = 1 .. 70``). Obstacles: one 2 from robot 45's place (contacts), a few within
     ``r_beta`` of the swarm's edge, one far away. The target sits on robot 0: the smallest
     swarms reach it."""
     import dataclasses
 
-    trees = [base[45] + (0.5, 0.0), (base[:, 0].max() + 25.0, 0.0),
+    trees = [base[45] + (2.0, 0.0), (base[:, 0].max() + 25.0, 0.0),
              (base[:, 0].max() + 22.0, 30.0), (base[:, 0].min() - 28.0, -10.0), (900.0, 900.0)]
     one = sj.from_points(base, trees, tuple(base[0]), is_trap=True)
     counts = np.arange(N_ARRAY)
@@ -304,11 +310,12 @@ def test_metrics_over_slots_equal_the_dense_ones_at_every_robot_count(over_state
     # the cases are there: contacts and none, links, swarms that reach the target and escape
     count = np.asarray(scn.robot_mask).sum(1)
     first = np.arange(len(count)) <= N_ARRAY
-    assert dense["collisions"][first & (count >= 46)].min() >= 3  # two pair episodes, and 45
-    assert (dense["collisions"][first & (count <= 17)] == 0).all()
+    episodes = np.select([count >= 46, count >= 19], [4, 2], 0)  # 17-18 twice, 45 twice
+    assert np.array_equal(dense["collisions"][first], episodes[first])
     assert np.isfinite(dense["min_pair_distance"][count >= 2]).all()
     assert (dense["min_pair_distance"][first & (count >= 19)] < 2.0).all()  # 17 and 18
     assert np.isfinite(dense["formed_time"]).any() and np.isfinite(dense["shape_distortion"]).any()
+    assert 0 < dense["connectivity"][count >= 34].min() < 1  # robot 33 breaks and makes links
     assert dense["escaped"][first & (count == 1)].all() and not dense["reached"][count > 2].any()
 
 

@@ -22,7 +22,9 @@ Formation (Figs. 6-7)
   ``formed_time`` (Fig. 7's "kept constant").
 * ``shape_distortion``: RMS of ``d_ij(t) - d_ij(t_ref)`` over the pairs linked at
   ``t_ref = formed_time + settle_time``, for t after t_ref. ``connectivity``: fraction of
-  samples in which the link graph is connected.
+  samples in which the link graph is connected. ``connectivity_after_formed``: the same
+  fraction over the samples from ``formed_time`` to ``time_to_target`` (to the end if never
+  reached): how long a formation, once made, stays whole on the way (NaN if never formed).
 
 Safety, every step
 
@@ -52,6 +54,11 @@ How the swarm went round (Figs. 6 and 8), sampled every ``metric_every`` steps
 * ``first_turn_time`` / ``first_turn_direction``: the first time the centroid's heading is more
   than ``turn_angle`` degrees off the start-to-target direction (moving faster than
   ``stall_speed``), and the side of that turn: +1 left (counter-clockwise), -1 right.
+* In the figure's frame (Fig. 8's "towards the left" read as the figure's left, -x):
+  ``first_leftward_time``, the first time the centroid moves within ``left_cone`` degrees of
+  -x (faster than ``stall_speed``); ``motion_direction``, the direction of the centroid's
+  velocity (degrees from +x, counter-clockwise, in ``(-180, 180]``) at the first sample at or
+  after ``direction_time`` (NaN if it is slower than ``stall_speed`` then).
 
 Every reduction over robots, pairs or obstacles is a fold in index order
 (:mod:`swarm_jax.pairwise`), so a variant's metrics are the same bits whatever batch it runs in.
@@ -141,6 +148,10 @@ class MetricState(NamedTuple):
     side: jax.Array
     turn_t: jax.Array
     turn_dir: jax.Array
+    fc_conn: jax.Array  # connected samples from formed_t to t_reach
+    fc_cnt: jax.Array  # samples from formed_t to t_reach
+    left_t: jax.Array
+    direction: jax.Array  # degrees; inf till direction_time is sampled
     nonfinite: jax.Array
 
 
@@ -159,6 +170,7 @@ class Metrics:
     formation_error_max: jax.Array
     shape_distortion: jax.Array
     connectivity: jax.Array
+    connectivity_after_formed: jax.Array
     min_pair_distance: jax.Array
     collisions: jax.Array
     min_obstacle_clearance: jax.Array
@@ -172,6 +184,8 @@ class Metrics:
     passed_side: jax.Array
     first_turn_time: jax.Array
     first_turn_direction: jax.Array
+    first_leftward_time: jax.Array
+    motion_direction: jax.Array
     stalled: jax.Array
     final_distance: jax.Array
     nonfinite: jax.Array
@@ -216,7 +230,7 @@ def init(k: Kinematics, w: World, ref_slots: int | None = None) -> MetricState:
         sd_cnt=zero, conn_samples=zero, stall_run=zero, stall_max=zero,
         start=c0, goal_dir=_unit(lax.complex(w.tx, w.ty) - c0), centroid=c0,
         sensed=jnp.zeros((m,) + batch, bool), swept=zero, side=nan, turn_t=inf, turn_dir=nan,
-        nonfinite=false,
+        fc_conn=zero, fc_cnt=zero, left_t=inf, direction=inf, nonfinite=false,
     )
 
 
@@ -493,6 +507,15 @@ def _update_slow(ms: MetricState, k: Kinematics, w: World, t, p: Params, every: 
     speed = safe_sqrt(off.real * off.real + off.imag * off.imag)
     turn = (moving & jnp.isinf(ms.turn_t)
             & (off.real < speed * jnp.cos(jnp.deg2rad(mp.turn_angle))))
+    # the same velocity in the figure's frame: towards -x within left_cone, and its direction
+    # once, at the first sample from direction_time on (inf: not sampled yet)
+    v_norm = safe_sqrt(v_mean.real * v_mean.real + v_mean.imag * v_mean.imag)
+    leftward = (moving & jnp.isinf(ms.left_t)
+                & (-v_mean.real > v_norm * jnp.cos(jnp.deg2rad(mp.left_cone))))
+    take_dir = jnp.isinf(ms.direction) & (t >= mp.direction_time)
+    direction = jnp.where(moving, jnp.rad2deg(safe_angle(v_mean)), jnp.nan)
+    # the formation after it first connects, on the way to the target (reaching included)
+    on_way = formed & (t <= t_reach)
     return ms._replace(
         t_reach=t_reach, links_t=links_t, formed_t=formed_t, ref_set=ref_set, ref_d=ref_d,
         ref_link=ref_link,
@@ -506,6 +529,9 @@ def _update_slow(ms: MetricState, k: Kinematics, w: World, t, p: Params, every: 
         centroid=c, sensed=sensed, swept=swept, side=side,
         turn_t=jnp.where(turn, t, ms.turn_t),
         turn_dir=jnp.where(turn, jnp.sign(off.imag), ms.turn_dir),
+        fc_conn=ms.fc_conn + (on_way & connected), fc_cnt=ms.fc_cnt + on_way,
+        left_t=jnp.where(leftward, t, ms.left_t),
+        direction=jnp.where(take_dir, direction, ms.direction),
     )
 
 
@@ -537,6 +563,8 @@ def finalize(ms: MetricState, k: Kinematics, w: World, p: Params, n_samples: int
         formation_error_max=jnp.where(jnp.isfinite(ms.fe_max), ms.fe_max, jnp.nan),
         shape_distortion=rms(ms.sd_sum, ms.sd_cnt),
         connectivity=ms.conn_samples / n_samples,
+        connectivity_after_formed=jnp.where(ms.fc_cnt > 0,
+                                            ms.fc_conn / jnp.maximum(ms.fc_cnt, 1), jnp.nan),
         min_pair_distance=ms.min_pair,
         collisions=ms.collisions,
         min_obstacle_clearance=ms.min_clear,
@@ -550,6 +578,8 @@ def finalize(ms: MetricState, k: Kinematics, w: World, p: Params, n_samples: int
         passed_side=ms.side,
         first_turn_time=first(ms.turn_t),
         first_turn_direction=ms.turn_dir,
+        first_leftward_time=first(ms.left_t),
+        motion_direction=jnp.where(jnp.isinf(ms.direction), jnp.nan, ms.direction),
         stalled=ms.stall_max >= mp.stall_time,
         final_distance=safe_sqrt(c.real * c.real + c.imag * c.imag),
         nonfinite=ms.nonfinite,

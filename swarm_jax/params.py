@@ -107,6 +107,8 @@ class MetricParams:
     overspeed_factor: float = 2.0  # overspeed_time: faster than this x the cruise speed
     implausible_factor: float = 10.0  # implausible: faster than this x the cruise speed
     turn_angle: float = 45.0  # degrees off the start-to-target heading: a "large" turn
+    left_cone: float = 45.0  # degrees about the figure's -x axis: motion "to the left" of it
+    direction_time: float = 120.0  # s: motion_direction sampled here (Fig. 8's t = 120 s)
     limit_tolerance: float = 1e-3  # relative slack of within_limits (rounding of the clamps)
 
 
@@ -345,10 +347,11 @@ _POSITIVE = (
     "metric.overspeed_factor",
     "metric.implausible_factor",
     "metric.turn_angle",
+    "metric.left_cone",
 )
 _NON_NEGATIVE = (
     "gains.k_ov", "metric.robot_radius", "metric.obstacle_radius", "metric.settle_time",
-    "metric.limit_tolerance",
+    "metric.limit_tolerance", "metric.direction_time",
 )
 
 
@@ -428,6 +431,7 @@ def param_violations(flat: dict, dtype=None) -> list[tuple[str, object]]:
     rule("gains.c2 must be > 0 (eq. 20)", c2 <= 0)
     rule("gains.c1 must be < gains.c2 (eq. 20)", c1 >= c2)
     rule("metric.turn_angle must be < 180 (degrees)", f["metric.turn_angle"] >= 180)
+    rule("metric.left_cone must be < 180 (degrees)", f["metric.left_cone"] >= 180)
     if dtype is not None:
         rules += dtype_violations(flat, dtype)
     return rules

@@ -50,12 +50,13 @@ DT = 0.05
 SQUARE = np.array([-10 - 10j, 10 - 10j, 10 + 10j, -10 + 10j])  # four robots, side 20 = r0
 
 
-def _replay(centre_path: np.ndarray, scn, params, every: int = 10):
-    """Metrics of a swarm whose formation (``SQUARE``) follows ``centre_path`` (complex,
-    ``(T + 1,)`` positions one step of ``DT`` apart), velocities by finite differences (the
-    semi-implicit Euler update ``p' = p + v' dt``): the fast metrics every step, the slow ones
-    every ``every`` steps, as the rollout does."""
-    p = centre_path[:, None] + SQUARE[None]
+def _replay(centre_path: np.ndarray, scn, params, every: int = 10, shape=None):
+    """Metrics of a swarm whose formation (``SQUARE``, or ``shape``: ``(T + 1, 4)`` offsets
+    from the centre at each step) follows ``centre_path`` (complex, ``(T + 1,)`` positions one
+    step of ``DT`` apart), velocities by finite differences (the semi-implicit Euler update
+    ``p' = p + v' dt``): the fast metrics every step, the slow ones every ``every`` steps, as
+    the rollout does."""
+    p = centre_path[:, None] + (SQUARE[None] if shape is None else shape)
     v = np.concatenate([np.zeros((1, 4)), np.diff(p, axis=0) / DT])
     params = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), params)
     w = world(scn)
@@ -129,6 +130,11 @@ def test_clockwise_and_counter_clockwise_passes(ring):
         assert m["links_time"] == pytest.approx(0.5) and m["formed_time"] == pytest.approx(0.5)
         assert m["formation_error"] == pytest.approx(0.0, abs=1e-3)
         assert m["formation_error_max"] == pytest.approx(0.0, abs=1e-3)
+        # a square of side r0 < r_alpha from the first sample: never broken on the way
+        assert m["connectivity_after_formed"] == 1.0
+        # neither pass moves towards the figure's left (-x), and both end (115 s) before the
+        # motion direction's time (120 s): not sampled
+        assert np.isnan(m["first_leftward_time"]) and np.isnan(m["motion_direction"])
 
 
 def test_straight_ejection_is_flagged(ring):
@@ -145,3 +151,66 @@ def test_straight_ejection_is_flagged(ring):
     assert not limited["within_limits"] and not limited["success"] and limited["reached"]
     assert abs(m["swept_angle"]) < 1.0  # straight through the centre: no turn round it
     assert np.isnan(m["first_turn_time"]) and np.isnan(m["first_turn_direction"])
+
+
+def _polyline(points, speed: float = 3.0) -> np.ndarray:
+    """Centre path through ``points`` (complex) at ``speed``, one step of ``DT`` apart, each
+    segment a whole number of steps (so every corner is a step)."""
+    pieces = [np.array([points[0]])]
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        n = int(round(abs(b - a) / speed / DT))
+        pieces.append(a + (b - a) * np.arange(1, n + 1) / n)
+    return np.concatenate(pieces)
+
+
+def test_left_of_the_figure_and_left_turn_are_two_readings(ring):
+    """Fig. 8 in miniature: east, a right turn to the south at 30 s, then west (the figure's
+    left, -x) from 50 s. The heading turns clockwise first (``first_turn_direction = -1``, the
+    first reading of 'towards the left'), and the motion points to the figure's left from the
+    first sample after 50 s (the second reading)."""
+    path = _polyline([-150, -60, -60 - 60j, -120 - 60j, -120 - 120j, 150 - 120j, 150])
+    params = replace_flat(PARAMS, **{"metric.direction_time": 60.0})
+    m = _replay(path, ring, params)
+    assert m["first_turn_direction"] == -1.0  # south off the eastward way: a right turn
+    assert m["first_turn_time"] == pytest.approx(30.5)  # the first sample after the corner
+    assert m["first_leftward_time"] == pytest.approx(50.5)
+    assert abs(m["motion_direction"]) == pytest.approx(180.0, abs=1e-3)  # due west at 60 s
+    # east, then 150 degrees (30 off -x) from the corner at 16.65 s, then back east
+    diag = _polyline([-150, -100, -100 + 60 * np.exp(1j * np.deg2rad(150)), 150])
+    d = _replay(diag, ring, replace_flat(PARAMS, **{"metric.direction_time": 20.0}))
+    assert d["motion_direction"] == pytest.approx(150.0, abs=1e-3)
+    assert d["first_leftward_time"] == pytest.approx(17.0)  # the first sample after it
+    narrow = _replay(diag, ring, replace_flat(PARAMS, **{"metric.left_cone": 25.0}))
+    assert np.isnan(narrow["first_leftward_time"])  # 30 degrees off -x: outside a 25 cone
+
+
+def test_connectivity_after_formation(ring):
+    """A square of side 30 (> r_alpha = 25: no link) closes to side 20 at 10 s (formed), one
+    robot is pulled out of it from 40 s to 50 s, and again after the target is reached: the
+    connectivity after formation counts the samples from formation to reaching only, against
+    a plain reference (graph search on the sampled positions)."""
+    path = np.concatenate([_polyline([-150, 150]), np.full(400, 150 + 0j)])  # 100 s + 20 s
+    steps = np.arange(len(path))
+    shape = np.where((steps < 200)[:, None], 1.5 * SQUARE, SQUARE)
+    out = ((steps >= 800) & (steps < 1000)) | (steps >= 2100)
+    shape = shape + np.where(out[:, None], np.array([-20 - 20j, 0, 0, 0]), 0)
+    params = replace_flat(PARAMS, **{"metric.direction_time": 110.0})
+    m = _replay(path, ring, params, shape=shape)
+    # the reference, sample by sample (every 10 steps from step 10)
+    p = path[:, None] + shape
+    at = steps[10::10]
+    d = np.abs(p[at, :, None] - p[at, None, :])
+    connected = np.array([_connected_bfs((di <= 25.0) & ~np.eye(4, dtype=bool),
+                                         np.ones(4, bool)) for di in d])
+    reached = np.all(np.abs(p[at] - 150) <= 25.0, axis=1)
+    i_formed, i_reach = np.argmax(connected), np.argmax(reached)
+    want = connected[i_formed:i_reach + 1].mean()
+    assert m["formed_time"] == pytest.approx(10.0) and m["time_to_target"] == pytest.approx(96.0)
+    assert (i_formed, i_reach) == (19, 191)  # samples at 10.0 s and 96.0 s
+    assert m["connectivity_after_formed"] == pytest.approx(want, rel=1e-6)
+    assert want == pytest.approx(153 / 173)  # 20 samples broken of the 173 on the way
+    assert m["connectivity"] == pytest.approx(connected.mean(), rel=1e-6)  # the whole run
+    assert m["connectivity"] == pytest.approx(170 / 240)  # broken after reaching too
+    assert np.isnan(m["motion_direction"])  # at rest on the target at 110 s
+    never = _replay(path, ring, params, shape=np.broadcast_to(1.5 * SQUARE, shape.shape))
+    assert np.isnan(never["formed_time"]) and np.isnan(never["connectivity_after_formed"])

@@ -49,9 +49,9 @@ POSITIVE = ["gains.k_tp", "gains.k_tv", "gains.r_tau", "gains.k_op", "gains.k_od
             "gains.r_beta", "gains.k_1j", "gains.k_2j", "gains.k_jv", "gains.r0", "gains.r1",
             "gains.r_alpha", "sim.dt", "sim.v_max", "sim.u_max", "metric.goal_radius",
             "metric.stall_speed", "metric.stall_time", "metric.overspeed_factor",
-            "metric.implausible_factor", "metric.turn_angle"]
+            "metric.implausible_factor", "metric.turn_angle", "metric.left_cone"]
 NON_NEGATIVE = ["gains.k_ov", "metric.robot_radius", "metric.obstacle_radius",
-                "metric.settle_time", "metric.limit_tolerance"]
+                "metric.settle_time", "metric.limit_tolerance", "metric.direction_time"]
 UNLIMITED = ["sim.v_max", "sim.u_max"]  # inf: no limit
 FINITE = [k for k in sj.params.PARAM_NAMES if k not in UNLIMITED]
 LENGTHS = ["gains.r_tau", "gains.r_beta", "gains.r0", "gains.r1", "gains.r_alpha",
@@ -69,7 +69,8 @@ PARAM_CASES = (
        ({"gains.c2": 0.0}, None, "gains.c2 must be > 0 (eq. 20)"),
        ({"gains.c1": 1.8}, None, "gains.c1 must be < gains.c2 (eq. 20)"),
        ({"gains.c1": 0.5, "gains.c2": 0.4}, None, "gains.c1 must be < gains.c2"),
-       ({"metric.turn_angle": 180.0}, None, "metric.turn_angle must be < 180")]
+       ({"metric.turn_angle": 180.0}, None, "metric.turn_angle must be < 180"),
+       ({"metric.left_cone": 180.0}, None, "metric.left_cone must be < 180")]
     # the run's dtype: fine in float64, not in float32
     + [({k: 1e39}, "float32", f"{k} overflows float32")
        for k in ("gains.k_tp", "gains.k_op", "gains.c2", "sim.dt", "metric.stall_time")]

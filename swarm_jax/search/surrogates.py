@@ -10,7 +10,9 @@ The metrics of :mod:`swarm_jax.metrics` split three ways for autodiff:
   square root, division and angle behind them uses the double ``where``; tested).
 * **piecewise constant** (:data:`NONSMOOTH_METRICS`): ``reached``, ``success``, ``escaped``,
   ``collisions``, ``time_to_target``, ``links_time``, ``formed_time``, ``first_turn_time``,
-  ``first_turn_direction``, ``passed_side``, ``connectivity``, ``overspeed_time``,
+  ``first_turn_direction``, ``first_leftward_time``, ``motion_direction`` (an angle sampled
+  once, with a jump at +-180), ``passed_side``, ``connectivity``,
+  ``connectivity_after_formed``, ``overspeed_time``,
   ``within_limits``, ``implausible``, ``stalled``, ``nonfinite``. Their
   derivative is zero almost everywhere and undefined at the jumps: it says nothing, so
   :func:`swarm_jax.sensitivity.sensitivities` reports NaN for them, never 0.

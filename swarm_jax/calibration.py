@@ -13,12 +13,18 @@ What the paper reports (Sec. IV), and how it is read here:
   residuals: ``|time_to_target - 270| / 270`` and ``shape_distortion / r0``.
 * Case 2 (Fig. 8, wall, counter-clockwise field): "the motion direction of these robots is
   driven towards the left of this wall-shaped obstacle (counter-clockwise direction) at time
-  t = 120 s", the formation is not broken, the target is reached. Criteria: reached, the first
-  large heading change is a left turn (``first_turn_direction = +1``, the heading turning
-  counter-clockwise), formation error below 1; residuals ``|first_turn_time - 120| / 120`` and
-  ``shape_distortion / r0``.
+  t = 120 s", the formation is not broken, the target is reached. Criteria: reached, formation
+  error below 1, and "towards the left" under one of its two readings (:data:`LEFT`, the
+  ``left`` argument): ``turn``, the first large heading change is a left turn
+  (``first_turn_direction = +1``, the heading turning counter-clockwise; residual
+  ``|first_turn_time - 120| / 120``), or ``figure``, the motion points to the figure's left at
+  t = 120 s (``motion_direction`` within ``metric.left_cone`` of -x; residual
+  ``|first_leftward_time - 120| / 120``). Both are computed for every run; one is scored.
+  Residual ``shape_distortion / r0``.
 * Both: the "limited velocity": no robot ever faster than ``overspeed_factor`` (2) times the
-  cruise speed ``k_tp / k_tv`` (``overspeed_time == 0``).
+  cruise speed ``k_tp / k_tv`` (``overspeed_time == 0``); and "without breaking the
+  formation": once the link graph first connects, connected in at least
+  :data:`CONNECTED_KEPT` of the samples up to reaching (``connectivity_after_formed``).
 
 Each case is run from the printed start positions and from perturbed copies of them (the
 calibration study's ``start_jitter`` scenarios): a criterion counts as the fraction of those
@@ -52,25 +58,63 @@ PAPER: dict[str, dict[str, float]] = {
 #: A formation is "kept" when its RMS deviation from ``r0`` stays below this (length units).
 FORMATION_KEPT = 1.0
 
-#: The hard criteria, as ``(name, description)``; a combination's rank counts how many it fails.
+#: A formation, once made, is "not broken" when its link graph is connected in at least this
+#: share of the samples from its first connection to reaching (``connectivity_after_formed``).
+CONNECTED_KEPT = 0.9
+
+#: The hard criteria scored under either reading of "left", as ``(name, description)``; a
+#: combination's rank counts how many it fails (:func:`criteria` adds the left one).
 CRITERIA: tuple[tuple[str, str], ...] = (
     ("u_success", "case 1 reached: no collision, finite, within the limits"),
     ("u_clockwise", "case 1 goes round clockwise (swept angle < 0)"),
     ("u_upper", "case 1 passes the obstacles on their upper side (left of the way)"),
     ("u_formation", f"case 1 formation error < {FORMATION_KEPT:g}"),
+    ("u_connected", f"case 1 link graph connected in >= {CONNECTED_KEPT:.0%} of the samples "
+                    "from its formation to reaching"),
     ("u_limited", "case 1 never above 2x the cruise speed"),
     ("w_success", "case 2 reached: no collision, finite, within the limits"),
-    ("w_left", "case 2 first large turn is to the left (counter-clockwise)"),
     ("w_formation", f"case 2 formation error < {FORMATION_KEPT:g}"),
+    ("w_connected", f"case 2 link graph connected in >= {CONNECTED_KEPT:.0%} of the samples "
+                    "from its formation to reaching"),
     ("w_limited", "case 2 never above 2x the cruise speed"),
 )
 
-#: The continuous residuals summed for the ranking (NaN counts as 1: nothing to compare).
-#: The formation residual is the shape distortion (how much the linked distances drift after
-#: the formation settles) over r0: Fig. 7's "kept constant". Not the worst formation error:
-#: that counts only the pairs within r_alpha, so it shrinks with r_alpha by construction.
-RESIDUALS: tuple[str, ...] = ("u_time_residual", "w_turn_residual", "u_formation_residual",
-                              "w_formation_residual")
+#: The two readings of Fig. 8's "driven towards the left of this wall-shaped obstacle
+#: (counter-clockwise direction) at time t = 120 s": reading -> (criterion, description,
+#: residual). ``turn``: the heading turns counter-clockwise (the swarm's own frame);
+#: ``figure``: the motion points to the left of the figure (-x). Both are computed for every
+#: run (:func:`rank`), the one named scores.
+LEFT: dict[str, tuple[str, str, str]] = {
+    "turn": ("w_left", "case 2 first large turn is to the left (counter-clockwise)",
+             "w_turn_residual"),
+    "figure": ("w_leftward", "case 2 moves towards the figure's left (-x) at t = 120 s",
+               "w_leftward_residual"),
+}
+
+#: The continuous residuals summed for the ranking under either reading (NaN counts as 1:
+#: nothing to compare; :func:`residuals` adds the left one). The formation residual is the
+#: shape distortion (how much the linked distances drift after the formation settles) over
+#: r0: Fig. 7's "kept constant". Not the worst formation error: that counts only the pairs
+#: within r_alpha, so it shrinks with r_alpha by construction.
+RESIDUALS: tuple[str, ...] = ("u_time_residual", "u_formation_residual", "w_formation_residual")
+
+
+def _left(left: str) -> tuple[str, str, str]:
+    if left not in LEFT:
+        raise ValueError(f"left must be one of {list(LEFT)} (the readings of Fig. 8's "
+                         f"'towards the left'), got {left!r}")
+    return LEFT[left]
+
+
+def criteria(left: str = "turn") -> tuple[tuple[str, str], ...]:
+    """The hard criteria scored under the reading ``left`` of :data:`LEFT`."""
+    name, desc, _ = _left(left)
+    return CRITERIA + ((name, desc),)
+
+
+def residuals(left: str = "turn") -> tuple[str, ...]:
+    """The residuals summed under the reading ``left`` of :data:`LEFT`."""
+    return RESIDUALS + (_left(left)[2],)
 
 _KEYS = ("reading", "point")
 
@@ -81,6 +125,7 @@ _PER_RUN = {
         "u_clockwise": lambda r: r["swept_angle"] < 0,
         "u_upper": lambda r: r["passed_side"] == PAPER["paper_u_trap"]["passed_side"],
         "u_formation": lambda r: r["formation_error"] < FORMATION_KEPT,
+        "u_connected": lambda r: r["connectivity_after_formed"] >= CONNECTED_KEPT,
         "u_limited": lambda r: r["overspeed_time"] == 0,
         "u_time_residual": lambda r: (r["time_to_target"] - 270.0).abs() / 270.0,
         "u_formation_residual": lambda r: r["shape_distortion"] / r["gains.r0"],
@@ -89,30 +134,50 @@ _PER_RUN = {
         "w_success": lambda r: r["success"].astype(bool),
         "w_left": lambda r: (r["first_turn_direction"]
                              == PAPER["paper_wall"]["first_turn_direction"]),
+        # moving within left_cone of -x at direction_time (120 s): |direction| near 180
+        "w_leftward": lambda r: r["motion_direction"].abs() >= 180.0 - r["metric.left_cone"],
         "w_formation": lambda r: r["formation_error"] < FORMATION_KEPT,
+        "w_connected": lambda r: r["connectivity_after_formed"] >= CONNECTED_KEPT,
         "w_limited": lambda r: r["overspeed_time"] == 0,
         "w_turn_residual": lambda r: (r["first_turn_time"] - 120.0).abs() / 120.0,
+        "w_leftward_residual": lambda r: (r["first_leftward_time"] - 120.0).abs() / 120.0,
         "w_formation_residual": lambda r: r["shape_distortion"] / r["gains.r0"],
     },
 }
 
-#: Metrics reported per case (medians over the starts) beside the criteria.
-_REPORTED = ("time_to_target", "first_turn_time", "formation_error", "formation_error_max",
-             "shape_distortion", "connectivity", "max_speed", "max_accel", "swept_angle",
+#: Metrics reported per case (medians over the starts; ``motion_direction``: the circular
+#: mean) beside the criteria.
+_REPORTED = ("time_to_target", "first_turn_time", "first_leftward_time", "motion_direction",
+             "formation_error", "formation_error_max", "shape_distortion", "connectivity",
+             "connectivity_after_formed", "max_speed", "max_accel", "swept_angle",
              "min_pair_distance", "min_obstacle_clearance", "links_time", "formed_time")
 
 
-def rank(df: pd.DataFrame) -> pd.DataFrame:
+def circular_mean(degrees: pd.Series) -> float:
+    """The mean direction of angles in degrees (NaN left out; NaN if none): the median of
+    179 and -179 would read 0, a direction neither run took."""
+    z = np.exp(1j * np.deg2rad(degrees.dropna().to_numpy(float)))
+    return float(np.rad2deg(np.angle(z.mean()))) if z.size else math.nan
+
+
+def rank(df: pd.DataFrame, left: str = "turn") -> pd.DataFrame:
     """One row per (reading, point) of a calibration table: parameters, model switches, the
-    fraction of each case's starts that meet each criterion of :data:`CRITERIA`, the residuals
-    averaged over the starts (NaN counts 1), the medians of the reported metrics, ``failed``
-    (the criteria missed, averaged over the starts), ``residual`` (the residuals summed),
+    fraction of each case's starts that meet each criterion (both readings of "left"
+    included), the residuals averaged over the starts (NaN counts 1), the medians of the
+    reported metrics, ``failed`` (the criteria of :func:`criteria` ``(left)`` missed, averaged
+    over the starts), ``residual`` (the residuals of :func:`residuals` ``(left)`` summed),
     ``score = failed + residual`` and ``rank`` (1 = best).
 
     A case's starts are its rows whose ``scenario.family`` is the case: the printed start
     positions and any perturbed copies of them (``scenario.start_jitter``), so that a
     combination scores well only if the paper's behaviour does not hinge on the exact starts.
     """
+    crit, res = [c for c, _ in criteria(left)], list(residuals(left))
+    missing = sorted({"connectivity_after_formed", "first_leftward_time", "motion_direction",
+                      "metric.left_cone"} - set(df.columns))
+    if missing:
+        raise ValueError(f"the calibration table lacks {missing}: it was run before those "
+                         "metrics existed; run the study again")
     keep = [c for c in df.columns if c.startswith(("gains.", "sim.", "model."))]
     parts = []
     for case, tag in zip(CASES, ("u", "w"), strict=True):
@@ -130,15 +195,14 @@ def rank(df: pd.DataFrame) -> pd.DataFrame:
             per[f"{tag}_{m}"] = rows[m].astype(float)
         per[f"{tag}_starts"] = 1
         how = {**{n: "mean" for n in funcs}, **{f"{tag}_{m}": "median" for m in _REPORTED},
-               f"{tag}_starts": "sum"}
+               f"{tag}_motion_direction": circular_mean, f"{tag}_starts": "sum"}
         g = per.groupby(list(_KEYS), sort=False)
         parts.append((g[keep].first(), g.agg(how)))
     (params, u), (_, w) = parts
     idx = u.index.intersection(w.index)
     out = pd.concat([params.loc[idx], u.loc[idx], w.loc[idx]], axis=1)
-    crit = [c for c, _ in CRITERIA]
     out["failed"] = (1.0 - out[crit]).sum(axis=1)
-    out["residual"] = out[list(RESIDUALS)].sum(axis=1)
+    out["residual"] = out[res].sum(axis=1)
     out["score"] = out["failed"] + out["residual"]
     out = out.sort_values(["score"], kind="stable").reset_index()
     out.insert(0, "rank", np.arange(1, len(out) + 1))
@@ -234,20 +298,23 @@ def describe(row: pd.Series) -> str:
             f"k_ov={float(row['gains.k_ov']):g}")
 
 
-def markdown(ranked: pd.DataFrame, k: int = 15) -> str:
-    """The top ``k`` rows as a Markdown table: switches, limits, score, the criteria missed
-    (with the fraction of starts that met them) and the medians of the main metrics."""
+def markdown(ranked: pd.DataFrame, k: int = 15, left: str = "turn") -> str:
+    """The top ``k`` rows as a Markdown table: switches, limits, score, the criteria of
+    :func:`criteria` ``(left)`` missed (with the fraction of starts that met them), both
+    readings of "left" (fractions of the wall's starts), and the medians of the main
+    metrics."""
     cols = ["rank", "score", "failed", "residual", "model.obstacle_sum",
             "model.rotation_gain_force", "model.rotation_gain_norm", "model.link_kd",
             "model.link_kd_sign", "model.obstacle_damping_sign", "sim.v_max", "sim.u_max",
-            "gains.r_alpha", "gains.k_ov", "u_time_to_target", "w_first_turn_time",
-            "u_formation_error", "w_formation_error", "u_shape_distortion",
-            "w_shape_distortion"]
+            "gains.r_alpha", "gains.k_ov", "u_time_to_target", "w_left", "w_first_turn_time",
+            "w_leftward", "w_first_leftward_time", "u_connectivity_after_formed",
+            "w_connectivity_after_formed", "u_formation_error", "w_formation_error",
+            "u_shape_distortion", "w_shape_distortion"]
     t = ranked.head(k)[cols].copy()
     t.columns = [c.replace("model.", "").replace("gains.", "").replace("sim.", "")
                  for c in cols]
     t["misses (fraction of starts meeting it)"] = [
-        ", ".join(f"{c} ({r[c]:.2f})" for c, _ in CRITERIA if r[c] < 1)
+        ", ".join(f"{c} ({r[c]:.2f})" for c, _ in criteria(left) if r[c] < 1)
         for _, r in ranked.head(k).iterrows()]
     return t.to_markdown(index=False, floatfmt=".3g")
 
@@ -256,8 +323,11 @@ def robustness(model: ModelOptions, params: Params, n_steps: int = 12000,
                jitter: float = 2.0, copies: int = 64, seed: int = 0) -> pd.DataFrame:
     """Rerun a combination on both paper cases with other steps (``dt`` halved and doubled,
     the simulated time kept), RK4, float64, and ``copies`` starts perturbed by ``+-jitter``
-    (one batch per case). One row per (check, case): successes out of the runs, and the
-    medians of the time to target, the first turn's time and the formation error."""
+    (one batch per case). One row per (check, case): successes out of the runs, the runs
+    turning left first, moving to the figure's left at ``direction_time``, going round
+    clockwise and keeping the formation connected (:data:`CONNECTED_KEPT`), and the medians of
+    the time to target, the first turn's and first leftward motion's times, the connectivity
+    after formation and the formation error."""
     import jax
 
     from swarm_jax import scenarios as S
@@ -283,6 +353,12 @@ def robustness(model: ModelOptions, params: Params, n_steps: int = 12000,
                 "time_to_target": median(m["time_to_target"][sel]),
                 "first_turn_time": median(m["first_turn_time"][sel]),
                 "first_turn_left": int((m["first_turn_direction"][sel] == 1).sum()),
+                "first_leftward_time": median(m["first_leftward_time"][sel]),
+                "leftward_at_direction_time": int((np.abs(m["motion_direction"][sel])
+                                                   >= 180.0 - float(p.metric.left_cone)).sum()),
+                "connected_kept": int((m["connectivity_after_formed"][sel]
+                                       >= CONNECTED_KEPT).sum()),
+                "connectivity_after_formed": median(m["connectivity_after_formed"][sel]),
                 "clockwise": int((m["swept_angle"][sel] < 0).sum()),
                 "formation_error": median(m["formation_error"][sel]),
                 "max_speed": float(np.max(m["max_speed"][sel])),
@@ -304,12 +380,17 @@ def robustness(model: ModelOptions, params: Params, n_steps: int = 12000,
     return pd.DataFrame(rows)
 
 
-def unmatched(row: pd.Series, params: Params) -> list[str]:
-    """Plain statements of what the chosen combination does not match, from its numbers."""
+def unmatched(row: pd.Series, params: Params, left: str = "turn") -> list[str]:
+    """Plain statements of what the chosen combination does not match, from its numbers:
+    the criteria of :func:`criteria` ``(left)``, then the other reading of "left"."""
     from swarm_jax import scenarios as S
 
     out = [f"not met in every start ({row[c]:.0%} of them): {desc}"
-           for c, desc in CRITERIA if row[c] < 1]
+           for c, desc in criteria(left) if row[c] < 1]
+    for other, (c, desc, _) in LEFT.items():
+        if other != left and row[c] < 1:
+            out.append(f"under the other reading of 'left' ({other}), not met in every start "
+                       f"({row[c]:.0%} of them): {desc}")
     ralpha = float(params.gains.r_alpha)
     scn = S.PAPER_CASES["paper_u_trap"]()
     x, y = np.asarray(scn.robot_x), np.asarray(scn.robot_y)

@@ -544,6 +544,9 @@ class CalibrationConfig:
     # best lies on the edge of the grid (at most this many; 0: the coarse grid only)
     refine_rounds: int = 1
     refine_readings: int = 3
+    # the reading of Fig. 8's "towards the left" that scores (both are computed and reported):
+    # turn (the heading turns counter-clockwise) | figure (moving to the figure's left, -x)
+    left: str = "turn"
 
 
 @dataclass

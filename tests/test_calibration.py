@@ -22,7 +22,8 @@ def _run(reading: str, model: ModelOptions, family: str, **metrics) -> dict:
     base = {m: np.nan for m in K._REPORTED}
     base.update(success=True, swept_angle=-300.0, passed_side=1.0, formation_error=0.4,
                 overspeed_time=0.0, time_to_target=270.0, shape_distortion=0.0,
-                first_turn_direction=1.0, first_turn_time=120.0)
+                first_turn_direction=1.0, first_turn_time=120.0, first_leftward_time=120.0,
+                motion_direction=180.0, connectivity_after_formed=1.0)
     base.update(metrics)
     return {**row, **base}
 
@@ -48,6 +49,53 @@ def test_a_paper_match_scores_zero_and_each_miss_counts_one():
     assert r.loc["right_turn_late", "w_turn_residual"] == pytest.approx(0.5)
     assert r.loc["right_turn_late", "score"] == pytest.approx(1.5)
     assert list(K.rank(df)["reading"]) == ["match", "ccw_u_trap", "right_turn_late"]
+
+
+def test_the_two_readings_of_left_are_both_computed_and_one_scores():
+    """Fig. 8 as the calibrated swarm does it: first turn to the right at 84 s, moving to the
+    figure's left from 103 s, at 165 degrees at t = 120 s. A miss under the heading reading,
+    a match under the figure's."""
+    wall = {"first_turn_direction": -1.0, "first_turn_time": 84.0,
+            "first_leftward_time": 103.0, "motion_direction": 165.0}
+    df = _table(("fig8", LITERAL_R0, {}, wall))
+    turn, figure = K.rank(df, "turn").iloc[0], K.rank(df, "figure").iloc[0]
+    for r in (turn, figure):  # both readings in both tables
+        assert r["w_left"] == 0 and r["w_leftward"] == 1
+        assert r["w_turn_residual"] == pytest.approx(0.3)
+        assert r["w_leftward_residual"] == pytest.approx(17 / 120)
+    assert turn["failed"] == 1 and turn["score"] == pytest.approx(1.3)
+    assert figure["failed"] == 0 and figure["score"] == pytest.approx(17 / 120)
+    # 44 degrees off -x is within the cone of 45; 46 is not; the other way round too
+    for direction, inside in ((136.0, 1), (-136.0, 1), (134.0, 0), (-90.0, 0), (np.nan, 0)):
+        one = _table(("d", LITERAL_R0, {}, {**wall, "motion_direction": direction}))
+        assert K.rank(one, "figure").iloc[0]["w_leftward"] == inside, direction
+    with pytest.raises(ValueError, match="left must be one of"):
+        K.rank(df, "west")
+
+
+def test_a_broken_formation_misses_the_connectivity_criterion():
+    df = _table(("kept", LITERAL_R0, {}, {}),
+                ("broken", LITERAL_R0, {}, {"connectivity_after_formed": 0.36}),
+                ("never", LITERAL_R0, {"connectivity_after_formed": np.nan}, {}))
+    r = K.rank(df).set_index("reading")
+    assert r.loc["kept", "w_connected"] == 1 and r.loc["kept", "failed"] == 0
+    assert r.loc["broken", "w_connected"] == 0 and r.loc["broken", "failed"] == 1
+    assert r.loc["broken", "w_connectivity_after_formed"] == pytest.approx(0.36)
+    assert r.loc["never", "u_connected"] == 0  # never formed: not kept
+    edge = _table(("edge", LITERAL_R0, {}, {"connectivity_after_formed": K.CONNECTED_KEPT}))
+    assert K.rank(edge).iloc[0]["w_connected"] == 1
+
+
+def test_a_table_without_the_new_metrics_is_refused():
+    df = _table(("old", LITERAL_R0, {}, {})).drop(columns=["motion_direction"])
+    with pytest.raises(ValueError, match=r"lacks \['motion_direction'\]"):
+        K.rank(df)
+
+
+def test_the_circular_mean_of_directions_either_side_of_180():
+    assert abs(K.circular_mean(pd.Series([179.0, -179.0, np.nan]))) == pytest.approx(180.0)
+    assert K.circular_mean(pd.Series([10.0, 30.0])) == pytest.approx(20.0)
+    assert np.isnan(K.circular_mean(pd.Series([np.nan])))
 
 
 def test_a_criterion_counts_the_fraction_of_the_starts_that_meet_it():

@@ -469,6 +469,8 @@ def _cli_cases(tmp: str):
                          2, {}),
         "calibrate_cpu_devices": ("calibrate", ["execution.cpu_devices=-1"],
                                   "error: execution.cpu_devices must be >= 0", 2, {}),
+        "calibrate_left": ("calibrate", ["calibration.left=west"],
+                           "error: calibration.left must be one of ['turn', 'figure']", 2, {}),
     }
 
 

@@ -42,6 +42,21 @@ def _yaml_presets(row, model) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _readings_of_left(df, tolerance: float) -> dict:
+    """The last table ranked under each reading of Fig. 8's "left": how many combinations
+    meet every criterion, and the winner with its score and misses."""
+    from swarm_jax import calibration as K
+
+    out = {}
+    for name in K.LEFT:
+        ranked = K.deduplicate(K.rank(df, name))
+        best = K.winner(ranked, tolerance)
+        out[name] = {"meeting_every_criterion": int((ranked["failed"] == 0).sum()),
+                     "winner": K.describe(best), "score": float(best["score"]),
+                     "misses": {c: float(best[c]) for c, _ in K.criteria(name) if best[c] < 1}}
+    return out
+
+
 def figures(model, params, out_dir: Path, n_steps: int) -> dict:
     """The winner's runs of both paper cases, recorded, drawn beside the paper's text."""
     import numpy as np
@@ -70,10 +85,14 @@ def figures(model, params, out_dir: Path, n_steps: int) -> dict:
 
 
 def run(cfg: DictConfig, out_dir: Path) -> dict:
+    from swarm_jax.calibration import LEFT
     from swarm_jax.cli.sweep import set_cpu_devices, use_compilation_cache
     from swarm_jax.sweep import study_lock
 
     c = cfg.calibration
+    if c.left not in LEFT:
+        raise C.ConfigError(f"calibration.left must be one of {list(LEFT)} (the readings of "
+                            f"Fig. 8's 'towards the left'), got {c.left!r}")
     for key in ("top", "copies", "refine_readings"):
         if c[key] < 1:
             raise C.ConfigError(f"calibration.{key} must be >= 1, got {c[key]}")
@@ -105,9 +124,10 @@ def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
         return manifest
     df = collect(out_dir)
     atomic_write_bytes(out_dir / RESULTS, parquet_bytes(df))
-    ranked = K.deduplicate(K.rank(df))
+    left = str(c.left)
+    ranked = K.deduplicate(K.rank(df, left))
     ranked.to_csv(out_dir / "calibration.csv", index=False)
-    table = K.markdown(ranked, c.top)
+    table = K.markdown(ranked, c.top, left)
     (out_dir / "calibration.md").write_text(table + "\n")
     print(f"\ncoarse grid: {len(ranked)} combinations, "
           f"{int((ranked['failed'] == 0).sum())} meet every criterion")
@@ -129,9 +149,10 @@ def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
         if not manifest["complete"]:
             log.warning("incomplete: run the same command again to compute the missing chunks")
             return manifest
-        ranked = K.deduplicate(K.rank(collect(sub)))
+        df = collect(sub)
+        ranked = K.deduplicate(K.rank(df, left))
         ranked.to_csv(out_dir / f"refine{stage}.csv", index=False)
-        table = K.markdown(ranked, c.top)
+        table = K.markdown(ranked, c.top, left)
         (out_dir / f"refine{stage}.md").write_text(table + "\n")
         print(f"\nrefinement {stage}: {len(ranked)} combinations")
         print(table)
@@ -141,17 +162,21 @@ def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
     model = K.model_of(best)
     params = K.params_of(best, study.base)
     (out_dir / "winner.yaml").write_text(_yaml_presets(best, model))
-    summary = {"combinations": len(coarse), "criteria": dict(K.CRITERIA),
+    summary = {"combinations": len(coarse), "left": left, "criteria": dict(K.criteria(left)),
                "meeting_every_criterion": int((coarse["failed"] == 0).sum()),
                "tolerance": float(c.tolerance),
                "contenders": len(near),
                "winner": K.describe(best),
                "winner_row": json.loads(best.to_json()),
-               "unmatched": K.unmatched(best, params)}
+               "unmatched": K.unmatched(best, params, left),
+               "readings_of_left": _readings_of_left(df, float(c.tolerance))}
     print(f"\nwinner (of {len(near)} within {c.tolerance:g} of the best score, the one "
-          f"departing least from the text): {summary['winner']}")
+          f"departing least from the text; 'left' read as {left!r}): {summary['winner']}")
     for line in summary["unmatched"]:
         print(f"  {line}")
+    for name, r in summary["readings_of_left"].items():
+        print(f"  'left' read as {name!r}: {r['meeting_every_criterion']} combinations meet "
+              f"every criterion; winner {r['winner']} (score {r['score']:.3g})")
     if c.robustness:
         rob = K.robustness(model, params, n_steps=study.sim.n_steps, jitter=float(c.jitter),
                            copies=int(c.copies), seed=int(c.seed))

@@ -1,7 +1,8 @@
 """``swarm-calibrate``: which reading and which actuator limits reproduce the paper's figures?
 
-    swarm-calibrate                                   # about 30 min on a 2-core CPU
+    swarm-calibrate                                   # about 47 min on a 2-core CPU
     swarm-calibrate hydra.run.dir=outputs/calibration calibration.robustness=false
+    swarm-calibrate sweep=calibration_formation calibration.refine_rounds=0   # the rerun
 
 Runs the calibration study (``swarm_jax/conf/sweep/calibration.yaml``: every combination of the
 reading switches x ``sim.v_max`` x ``sim.u_max`` x ``r_alpha`` x ``k_ov`` on the two paper cases,
@@ -11,7 +12,9 @@ starts, and draws its Figs. 6-8 beside the paper's descriptions. Outputs in the 
 ``results.parquet``, ``calibration.csv`` (every combination, ranked), ``calibration.md`` (the
 top rows), ``robustness.csv`` / ``.md``, ``winner.yaml`` (the presets to copy into
 ``swarm_jax/conf/model/`` and ``swarm_jax/conf/limits/``), ``fig6_fig7_u_trap.png``,
-``fig8_wall.png`` and ``summary.json``.
+``fig8_wall.png``, ``summary.json`` and ``left_<reading>.md`` (the top rows ranked under the
+other reading of Fig. 8's "towards the left": ``calibration.left`` names the one that picks the
+winner, ranked in ``calibration.md``).
 """
 
 from __future__ import annotations
@@ -42,14 +45,18 @@ def _yaml_presets(row, model) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _readings_of_left(df, tolerance: float) -> dict:
-    """The last table ranked under each reading of Fig. 8's "left": how many combinations
-    meet every criterion, and the winner with its score and misses."""
+def _readings_of_left(df, tolerance: float, out_dir: Path, top: int, left: str) -> dict:
+    """The last table ranked under each reading of Fig. 8's "left" (the top rows of the
+    readings other than ``left``, which ranks ``calibration.md``, written to
+    ``left_<reading>.md``): how many combinations meet every criterion, and the winner with
+    its score and misses."""
     from swarm_jax import calibration as K
 
     out = {}
     for name in K.LEFT:
         ranked = K.deduplicate(K.rank(df, name))
+        if name != left:
+            (out_dir / f"left_{name}.md").write_text(K.markdown(ranked, top, name) + "\n")
         best = K.winner(ranked, tolerance)
         out[name] = {"meeting_every_criterion": int((ranked["failed"] == 0).sum()),
                      "winner": K.describe(best), "score": float(best["score"]),
@@ -169,7 +176,8 @@ def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
                "winner": K.describe(best),
                "winner_row": json.loads(best.to_json()),
                "unmatched": K.unmatched(best, params, left),
-               "readings_of_left": _readings_of_left(df, float(c.tolerance))}
+               "readings_of_left": _readings_of_left(df, float(c.tolerance), out_dir,
+                                                     int(c.top), left)}
     print(f"\nwinner (of {len(near)} within {c.tolerance:g} of the best score, the one "
           f"departing least from the text; 'left' read as {left!r}): {summary['winner']}")
     for line in summary["unmatched"]:

@@ -22,6 +22,7 @@ from swarm_jax.params import (
     Gains,
     Params,
     SimOptions,
+    replace_flat,
 )
 
 G = Gains()
@@ -65,7 +66,8 @@ def _public_names(module) -> list[str]:
 
 
 def test_the_package_index_re_exports_every_public_name_of_its_modules():
-    modules = ["field_maps", "labels", "paper_cases", "sensitivity_map", "sweeps"]
+    modules = ["field_maps", "labels", "paper_cases", "sensitivity_map", "sweeps",
+               "wall_formation"]
     assert A.__all__[:len(modules)] == modules
     seen = []
     for name in modules:
@@ -249,3 +251,64 @@ def test_figures_are_labelled(short_runs):
         A.plt.close(fig)
     n_colorbars = [sum(ax.get_label() == "<colorbar>" for ax in f.axes) for f in figs[:4]]
     assert n_colorbars == [2, 2, 2, 1]
+
+
+# ------------------------------------------------------------------------------------------
+# wall_formation: a hand-built run past the paper's wall
+
+
+def _square_run():
+    """A square of side 20 (links 1-2, 2-3, 3-4, 4-1 at r_alpha = 22) moving east at 2 per s
+    along y = 188-208, through the west arm of the paper's wall between o9 (140, 180) and
+    o10 (140, 210); robot 1 pulled out to (-5, -5) from its corner between 40 and 50 s, back
+    between 60 and 70 s. Recorded every 0.5 s for 100 s."""
+    from swarm_jax import store
+    from swarm_jax.rollout import Trajectory
+
+    t = np.arange(1, 201) * 0.5
+    corner = np.array([0, 20, 20 + 20j, 20j])
+    s = np.clip((t - 40) / 10, 0, 1) - np.clip((t - 60) / 10, 0, 1)  # 0 -> 1 -> 0
+    z = (40 + 188j + 2 * t)[:, None] + corner[None] + np.outer(s, [-5 - 5j, 0, 0, 0])
+    v = np.gradient(z, t, axis=0)
+    traj = Trajectory(t=t, px=z.real, py=z.imag, vx=v.real, vy=v.imag)
+    params = replace_flat(Params(), **{"gains.r_alpha": 22.0})
+    return store.trajectory_dataset(S.paper_wall(), traj, params=params, model=DEFAULT_MODEL,
+                                    metrics={"time_to_target": np.nan})
+
+
+def test_formation_diagnosis_finds_the_break_and_the_way_through_an_arm():
+    from swarm_jax.analysis.wall_formation import _crosses
+
+    # a path through the point two segments of an arm share crosses the arm once
+    arm = [140 + 150j, 140 + 180j, 140 + 210j]
+    path = [130 + 180j, 150 + 180j]
+    assert sum(_crosses(*path, arm[q], arm[q + 1]) for q in range(2)) == 1
+    assert not _crosses(130 + 100j, 150 + 100j, arm[0], arm[1])  # below the arm's end
+    ds = _square_run()
+    d = A.formation_diagnosis(ds)
+    assert d["formed"] == 0.5 and sorted(d["formed_links"]) == [(1, 2), (1, 4), (2, 3), (3, 4)]
+    # robot 1 is 22 from both neighbours at s = 0.383 (50 s^2 + 200 s = 84): from 43.83 s
+    # to 66.17 s, so the samples 44.0 to 66.0 are broken
+    (b,) = d["breaks"]
+    assert (b["from"], b["to"]) == (44.0, 66.5)
+    assert sorted(x["pair"] for x in b["lost"]) == [(1, 2), (1, 4)]
+    assert b["components"] == [[1], [2, 3, 4]]
+    assert d["connected_after_formed"] == pytest.approx(155 / 200)  # never reached: to the end
+    assert d["events"][(1, 2)] == [(0.5, True), (44.0, False), (66.5, True)]
+    assert d["events"][(1, 3)] == []  # the diagonal, 28.3 > 22
+    for r in (1, 2, 3, 4):  # through the west arm once, past the others
+        assert d["sides"][r]["west arm (x = 140, y 150-240)"] == 1
+        assert d["sides"][r]["east arm (x = 230, y 240-330)"] == 0
+        assert d["sides"][r]["middle arm (y = 240, x 140-230)"] == 0
+    assert d["sides"][3]["crossed x = 140 at y"] == pytest.approx(208.0)
+    # the link's pull at r_alpha = 22 (eq. 24 with k_d = -k_1j / r0): 1.2 x 2 + 0.023
+    assert d["link_pull_at_r_alpha"] == pytest.approx(2.423, abs=1e-3)
+    assert d["target_surplus_at_v_max"] == pytest.approx(2.8 - 0.9 * 2.0)
+    # due east but while robot 1 is pulled out (40-70 s), by 2 per s
+    east = [(tt, a, v) for tt, a, v in d["heading"] if not 40 <= tt <= 70]
+    assert len(east) == 8 and all(abs(a) < 1e-4 and v == pytest.approx(2.0) for _, a, v in east)
+    text = A.formation_report(d)
+    assert "link 1-2 lost" in text and "not connected 44-66.5 s" in text
+    fig = A.plot_formation(ds, d)
+    assert len(fig.axes) == 2
+    A.plt.close(fig)

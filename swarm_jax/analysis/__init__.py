@@ -13,6 +13,9 @@
   :func:`plot_fig4`, :func:`plot_fig5`;
 * :mod:`swarm_jax.analysis.paper_cases`: the paper's runs (Figs. 6-8) under several readings:
   :func:`paper_runs`, :func:`metrics_table`, :func:`compare_to_paper`, :func:`plot_paper_case`;
+* :mod:`swarm_jax.analysis.wall_formation`: a stored run's link graph sample by sample, its
+  breaks and the way round the paper's wall: :func:`formation_diagnosis`,
+  :func:`formation_report`, :func:`plot_formation`, :func:`link_graph`, :data:`WALL_ARMS`;
 * :mod:`swarm_jax.analysis.labels`: the symbol, equation and unit of each gain on an axis, the
   metric labels, the Table I values.
 
@@ -69,11 +72,18 @@ from swarm_jax.analysis.sweeps import (
     plot_pareto,
     run_grid,
 )
+from swarm_jax.analysis.wall_formation import (
+    WALL_ARMS,
+    formation_diagnosis,
+    formation_report,
+    link_graph,
+    plot_formation,
+)
 from swarm_jax.plots import plt as plt  # the notebooks' A.plt: pyplot on the Agg backend
 
 # The modules first: pdoc lists as submodules of a package only the names in its __all__.
 __all__ = [
-    "field_maps", "labels", "paper_cases", "sensitivity_map", "sweeps",
+    "field_maps", "labels", "paper_cases", "sensitivity_map", "sweeps", "wall_formation",
     "FORCE_UNIT", "LINK_KD_READINGS", "attractive_field", "balance_point", "link_amplitude",
     "link_equilibria", "link_field", "plot_field", "plot_fig3", "plot_fig4", "plot_fig5",
     "repulsive_field", "rotational_field", "square_grid",
@@ -83,4 +93,5 @@ __all__ = [
     "elasticities", "plot_sensitivity_map",
     "best_table", "load_results", "marginal_effects", "pareto_front", "plot_map", "plot_maps",
     "plot_marginal_effects", "plot_pareto", "run_grid",
+    "WALL_ARMS", "formation_diagnosis", "formation_report", "link_graph", "plot_formation",
 ]

@@ -3,7 +3,7 @@
 #
 #   bash docs/figures.sh            # runs into outputs/figures/, copies the figures to docs/img/
 #   bash docs/figures.sh --quick       # all but the c1 x c2 and global sensitivity studies
-#   bash docs/figures.sh --calibrate   # also reruns swarm-calibrate (about 40 min on 2 cores)
+#   bash docs/figures.sh --calibrate   # also reruns swarm-calibrate (about 50 min on 2 cores)
 #
 # Tables are printed (swarm-report) and left in each run directory as report.md; the README and
 # docs quote them. Runs on the CPU; about 10 min on a 2-core machine without --calibrate (the
@@ -26,6 +26,16 @@ cp "$OUT/u_trap/trajectory.png" "$IMG/u_trap_trajectory.png"
 cp "$OUT/u_trap/distances.png" "$IMG/u_trap_distances.png"
 cp "$OUT/wall/trajectory.png" "$IMG/wall_trajectory.png"
 
+# the wall case's formation, link by link (docs/calibration.md): under r_alpha = 20.2371 (the
+# preset before the formation criterion, whose link graph broke) and under the preset
+sim wall_formation_20.2371 scenario=paper_wall sim.record_every=10 gains.r_alpha=20.2371
+sim wall_formation scenario=paper_wall sim.record_every=10
+python docs/wall_formation.py "$OUT/wall_formation_20.2371" --figure "$IMG/wall_formation.png"
+python docs/wall_formation.py "$OUT/wall_formation"
+# how the preset's outcome depends on r_alpha (120 variants, under a minute)
+swarm-sweep sweep=r_alpha hydra.run.dir="$OUT/r_alpha"
+python docs/stats.py "$OUT/r_alpha" --r-alpha
+
 # what the limits prevent: the reading that escapes unlimited, by ejection; the literal reading
 sim u_trap_escape_unlimited model=escape_unlimited limits=none
 sim u_trap_literal_unlimited model=paper_literal limits=none
@@ -43,9 +53,11 @@ swarm-sweep hydra.run.dir="$OUT/default"
 cp "$OUT/default/heatmap.png" "$IMG/default_heatmap.png"
 python docs/stats.py "$OUT/default"     # reached, contacts, stalls, peak speeds per reading
 
-# the interpretation tables, under the calibrated limits and without limits
-swarm-sweep sweep=interpretations hydra.run.dir="$OUT/interpretations"
-swarm-sweep sweep=interpretations limits=none hydra.run.dir="$OUT/interpretations_unlimited"
+# the interpretation tables, under the calibrated limits and without limits (docs/readings.md:
+# at the r_alpha they were made with, the calibrated value before the formation criterion)
+swarm-sweep sweep=interpretations gains.r_alpha=20.2371 hydra.run.dir="$OUT/interpretations"
+swarm-sweep sweep=interpretations limits=none gains.r_alpha=20.2371 \
+    hydra.run.dir="$OUT/interpretations_unlimited"
 swarm-report "$OUT/interpretations" | tee "$OUT/interpretations/report.md"
 swarm-report "$OUT/interpretations_unlimited" | tee "$OUT/interpretations_unlimited/report.md"
 
@@ -71,11 +83,23 @@ search search_u_trap search_study=u_trap_c1c2 search=grid search.grid_num=10 bud
 search search_link_gains search_study=link_gains search=sobol budget=64 front_top=3
 
 if [[ "${1:-}" == "--calibrate" ]]; then
-    swarm-calibrate hydra.run.dir="$OUT/calibration"
+    swarm-calibrate hydra.run.dir="$OUT/calibration"   # the full grid (about 47 min)
+    # the rerun with the formation criterion (a few minutes), 'left' read as the heading's turn
+    # (the preset's ranking), then the same runs ranked under the figure's left (copied: the
+    # study is complete there, so only the ranking, robustness and figures are redone)
+    swarm-calibrate sweep=calibration_formation calibration.refine_rounds=0 \
+        hydra.run.dir="$OUT/calibration_formation"
+    rm -rf "$OUT/calibration_formation_figure"
+    cp -r "$OUT/calibration_formation" "$OUT/calibration_formation_figure"
+    swarm-calibrate sweep=calibration_formation calibration.refine_rounds=0 calibration.left=figure \
+        hydra.run.dir="$OUT/calibration_formation_figure"
 fi
 if [[ -d "$OUT/calibration" ]]; then
-    cp "$OUT/calibration/fig6_fig7_u_trap.png" "$IMG/calibrated_fig6_fig7_u_trap.png"
-    cp "$OUT/calibration/fig8_wall.png" "$IMG/calibrated_fig8_wall.png"
     python docs/stats.py "$OUT/calibration" --calibration   # the counts of docs/calibration.md
+fi
+if [[ -d "$OUT/calibration_formation" ]]; then
+    cp "$OUT/calibration_formation/fig6_fig7_u_trap.png" "$IMG/calibrated_fig6_fig7_u_trap.png"
+    cp "$OUT/calibration_formation/fig8_wall.png" "$IMG/calibrated_fig8_wall.png"
+    python docs/stats.py "$OUT/calibration_formation" --calibration
 fi
 echo "figures in $IMG, runs in $OUT"

@@ -34,9 +34,10 @@ class Gains:
     """Controller gains and radii, eqs. (9)-(25), defaults from Table I.
 
     Values Table I does not give (readings 3, 8) have documented defaults:
-    ``k_ov = 0`` (obstacle damping, eq. 11) and ``r_alpha = 20.2371`` (neighbour radius, eq. 2,
-    calibrated to the paper's figures, docs/calibration.md; it must exceed ``r0`` for links to
-    hold a formation).
+    ``k_ov = 0`` (obstacle damping, eq. 11) and ``r_alpha = 22`` (neighbour radius, eq. 2,
+    calibrated to the paper's figures with the formation's connectivity as a criterion,
+    docs/calibration.md; it must exceed ``r0`` for links to hold a formation, and a link
+    stretched just past ``r0`` breaks for good: at 20.2371 the wall case's formation did).
     """
 
     k_tp: float = 2.8  # k_ip^t, eq. (10): attraction to the target
@@ -53,7 +54,7 @@ class Gains:
     k_jv: float = 1.3  # k_iv^j, eq. (21): link damping
     r0: float = 20.0  # r_0^alpha: desired neighbour distance
     r1: float = 10.0  # r_1^alpha: "minimum desired distance", used by eq. (25)
-    r_alpha: float = 20.2371  # r^alpha, eq. (2): neighbour radius (not in Table I; calibrated)
+    r_alpha: float = 22.0  # r^alpha, eq. (2): neighbour radius (not in Table I; calibrated)
 
 
 @dataclass(frozen=True)

@@ -172,20 +172,27 @@ def test_rotation_off_stalls_in_the_u_trap_and_on_escapes():
     assert bool(on.reached) and not bool(on.stalled) and int(on.collisions) == 0
 
 
-@pytest.mark.parametrize("scenario, t, turn", [(sj.paper_u_trap, 270.5, -1.0),
-                                               (sj.paper_wall, 409.5, 1.0)])
+@pytest.mark.parametrize("scenario, t, turn", [(sj.paper_u_trap, 272.5, -1.0),
+                                               (sj.paper_wall, 402.0, 1.0)])
 def test_default_preset_reaches_both_paper_cases_in_formation(scenario, t, turn):
     """README and docs/calibration.md: what bare ``swarm-sim`` (and ``simulate`` with no model)
     gives on both paper cases under the calibrated reading and limits: a success at the
-    calibrated time, within the limits, the formation kept, going round clockwise (U-trap) or
-    counter-clockwise (wall) about the obstacles."""
+    calibrated time, within the limits, the formation kept and, once its link graph connects,
+    never broken on the way, going round clockwise (U-trap) or counter-clockwise (wall) about
+    the obstacles; on the wall, moving to the figure's left at t = 120 s, after a first turn
+    to the right."""
     m, _ = simulate(Params(), scenario())
     assert bool(m.success) and int(m.collisions) == 0 and bool(m.within_limits)
     assert float(m.time_to_target) == pytest.approx(t, abs=1.0)
     assert float(m.max_speed) <= 2.0 * 1.001 and float(m.max_accel) <= 0.25 * 1.001
     assert float(m.overspeed_time) == 0 and not bool(m.implausible)
     assert float(m.formation_error) < 1.0 and float(m.min_pair_distance) > 15.0
+    assert float(m.connectivity_after_formed) == 1.0
     assert np.sign(float(m.swept_angle)) == turn
+    if scenario is sj.paper_wall:
+        assert float(m.first_turn_direction) == -1.0  # the heading reading of "left": missed
+        assert abs(float(m.motion_direction)) > 135.0  # the figure's: within 45 of -x
+        assert 100.0 < float(m.first_leftward_time) < 120.0
 
 
 def test_without_limits_the_escape_reading_is_an_ejection():

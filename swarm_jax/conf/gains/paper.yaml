@@ -14,5 +14,6 @@ k_2j: 1.2      # k_ip^{2j}, eqs. (23)-(25)
 k_jv: 1.3      # k_iv^j   link damping, eq. (21)
 r0: 20.0       # r_0^alpha desired neighbour distance
 r1: 10.0       # r_1^alpha "minimum desired distance", eq. (25)
-r_alpha: 20.2371  # r^alpha  neighbour radius, eq. (2)  -- not in Table I: calibrated
-                  # (swarm-calibrate, docs/calibration.md); must exceed r0
+r_alpha: 22.0     # r^alpha  neighbour radius, eq. (2)  -- not in Table I: calibrated
+                  # (swarm-calibrate sweep=calibration_formation, docs/calibration.md); must
+                  # exceed r0

@@ -37,6 +37,9 @@ calibration:
   refine_rounds: 1     # then a finer grid round the best point, for the best readings; more
                        # rounds (e.g. 3) go on while the best lies on the edge of the grid
   refine_readings: 3
+  left: turn           # the reading of Fig. 8's "towards the left" that scores: turn (the
+                       # heading turns counter-clockwise) | figure (moving to the figure's -x);
+                       # both are computed and reported (docs/calibration.md)
 
 hydra:
   run:
@@ -55,5 +58,6 @@ hydra:
 
         swarm-calibrate                                  # about an hour on a 2-core CPU
         swarm-calibrate hydra.run.dir=outputs/calibration calibration.refine_rounds=0
+        swarm-calibrate sweep=calibration_formation calibration.refine_rounds=0   # minutes
 
       Resumable: the same command into the same hydra.run.dir computes only what is missing.

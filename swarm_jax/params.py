@@ -34,9 +34,10 @@ class Gains:
     """Controller gains and radii, eqs. (9)-(25), defaults from Table I.
 
     Values Table I does not give (readings 3, 8) have documented defaults:
-    ``k_ov = 0`` (obstacle damping, eq. 11) and ``r_alpha = 20.2371`` (neighbour radius, eq. 2,
-    calibrated to the paper's figures, docs/calibration.md; it must exceed ``r0`` for links to
-    hold a formation).
+    ``k_ov = 0`` (obstacle damping, eq. 11) and ``r_alpha = 22`` (neighbour radius, eq. 2,
+    calibrated to the paper's figures with the formation's connectivity as a criterion,
+    docs/calibration.md; it must exceed ``r0`` for links to hold a formation, and a link
+    stretched just past ``r0`` breaks for good: at 20.2371 the wall case's formation did).
     """
 
     k_tp: float = 2.8  # k_ip^t, eq. (10): attraction to the target
@@ -53,7 +54,7 @@ class Gains:
     k_jv: float = 1.3  # k_iv^j, eq. (21): link damping
     r0: float = 20.0  # r_0^alpha: desired neighbour distance
     r1: float = 10.0  # r_1^alpha: "minimum desired distance", used by eq. (25)
-    r_alpha: float = 20.2371  # r^alpha, eq. (2): neighbour radius (not in Table I; calibrated)
+    r_alpha: float = 22.0  # r^alpha, eq. (2): neighbour radius (not in Table I; calibrated)
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,8 @@ class MetricParams:
     overspeed_factor: float = 2.0  # overspeed_time: faster than this x the cruise speed
     implausible_factor: float = 10.0  # implausible: faster than this x the cruise speed
     turn_angle: float = 45.0  # degrees off the start-to-target heading: a "large" turn
+    left_cone: float = 45.0  # degrees about the figure's -x axis: motion "to the left" of it
+    direction_time: float = 120.0  # s: motion_direction sampled here (Fig. 8's t = 120 s)
     limit_tolerance: float = 1e-3  # relative slack of within_limits (rounding of the clamps)
 
 
@@ -345,10 +348,11 @@ _POSITIVE = (
     "metric.overspeed_factor",
     "metric.implausible_factor",
     "metric.turn_angle",
+    "metric.left_cone",
 )
 _NON_NEGATIVE = (
     "gains.k_ov", "metric.robot_radius", "metric.obstacle_radius", "metric.settle_time",
-    "metric.limit_tolerance",
+    "metric.limit_tolerance", "metric.direction_time",
 )
 
 
@@ -428,6 +432,7 @@ def param_violations(flat: dict, dtype=None) -> list[tuple[str, object]]:
     rule("gains.c2 must be > 0 (eq. 20)", c2 <= 0)
     rule("gains.c1 must be < gains.c2 (eq. 20)", c1 >= c2)
     rule("metric.turn_angle must be < 180 (degrees)", f["metric.turn_angle"] >= 180)
+    rule("metric.left_cone must be < 180 (degrees)", f["metric.left_cone"] >= 180)
     if dtype is not None:
         rules += dtype_violations(flat, dtype)
     return rules

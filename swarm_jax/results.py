@@ -1,7 +1,7 @@
 """Reading sweep results: the table, shard merging, per-point summaries, labelled grids.
 
     df = swarm_jax.results.load("outputs/sweep/default/...")      # pandas DataFrame
-    da = swarm_jax.results.load_grid(path, "escape_rate")          # xarray over swept axes
+    da = swarm_jax.results.load_grid(path, "escape_rate")          # readings x sets x axes
     ds = swarm_jax.results.to_dataset(df)                          # every metric, labelled
     swarm_jax.results.export(path, "study.nc")                     # ... as NetCDF (or .zarr)
 
@@ -220,27 +220,89 @@ def best_points(summary: pd.DataFrame, k: int = 5) -> pd.DataFrame:
                                ascending=[False, True], na_position="last").head(k)
 
 
-def load_grid(path_or_df, metric: str = "escape_rate", axes: list[str] | None = None):
+#: Columns of the results table that label a scenario (``scenario.name``: its set).
+_SCENARIO_SET = "scenario.name"
+
+
+def load_grid(path_or_df, metric: str = "escape_rate", axes: list[str] | None = None,
+              pool_scenarios: bool = False):
     """A summary metric on the grid of swept axes, as a labelled ``xarray.DataArray``.
 
-    ``metric``: a column of :func:`summarize` (``escape_rate``, ``formation_error_mean``...)
-    or of the raw table (averaged over scenarios). Axes default to every swept parameter;
-    values are averaged over anything not on an axis.
+    ``metric``: a column of :func:`summarize` (``escape_rate``, ``formation_error_mean``...,
+    over the scenarios of a cell) or of the raw table (its mean over them). The dimensions
+    are ``reading`` when the table holds several readings, ``scenario.name`` (the study's
+    scenario sets) when it holds several, unless ``pool_scenarios`` (then one value over
+    every scenario, the sets weighted by their sizes, as in the study's summary and
+    heatmap), then the swept axes (``axes``: every swept parameter, in the order given).
+
+    Nothing else is averaged: a column that varies within a cell (a swept axis left out of
+    ``axes``, limits or a model switch that differ under one reading name) is refused with a
+    ``ValueError`` naming it; average explicitly instead (``grid.mean("gains.c2")``). A label
+    that takes one value (the reading, its limits) is a scalar coordinate, limits and model
+    switches that differ by reading are coordinates along ``reading``; ``attrs["scenarios"]``
+    says what each cell is over (``"u_trap[63]"``).
     """
     import xarray as xr
 
     df = path_or_df if isinstance(path_or_df, pd.DataFrame) else load(path_or_df)
-    summary = summarize(df)
-    if metric not in summary.columns:
-        if metric not in df.columns:
-            raise KeyError(f"unknown metric {metric!r}")
-        per_point = df.groupby(["reading", "point"])[metric].mean().rename(metric)
-        summary = summary.merge(per_point.reset_index(), on=["reading", "point"])
-    axes = axes or swept_columns(df)
+    swept = swept_columns(df)
+    axes = list(swept if axes is None else axes)
     if not axes:
         raise ValueError("the study sweeps no parameter: there is no grid")
-    table = summary.groupby(axes)[metric].mean()
-    da = xr.DataArray.from_series(table)
+    unknown = [a for a in axes if a not in df.columns]
+    if unknown:
+        raise ValueError(f"load_grid: no column {unknown} in the table (swept: {swept})")
+    split = [c for c in ("reading", _SCENARIO_SET) if c in df.columns
+             and not (c == _SCENARIO_SET and pool_scenarios) and df[c].nunique() > 1]
+    # what must not vary within a cell: every label but the scenarios the cell is over
+    labels = [c for c in ["reading", _SCENARIO_SET, "limits", "point"] +
+              [c for c in df.columns if c.startswith("model.")] + param_columns(df)
+              if c in df.columns and c not in split and c not in axes
+              and not (c == _SCENARIO_SET and pool_scenarios)]
+    if labels:
+        counts = df.groupby([*split, *axes], sort=False, dropna=False)[labels].nunique(
+            dropna=False).max()
+        varying = [c for c in labels if counts[c] > 1]
+        varying = [c for c in varying if c != "point"] or varying  # the point: as a result
+        if varying:
+            left_out = [c for c in varying if c in swept]
+            hint = (f"swept but not in axes: {left_out}; keep them and average explicitly "
+                    "(grid.mean(...))" if left_out else
+                    "labels that differ under one reading or scenario-set name")
+            raise ValueError(f"load_grid: {', '.join(varying)} varies within a cell of "
+                             f"{[*split, *axes]} ({hint}); nothing is averaged silently")
+    sets = df.groupby(_SCENARIO_SET, sort=False).size() if _SCENARIO_SET in df.columns else None
+    parts = ([(name, part) for name, part in df.groupby(_SCENARIO_SET, sort=False)]
+             if _SCENARIO_SET in split else [(None, df)])
+    tables = []
+    for name, part in parts:
+        summary = summarize(part)
+        if metric not in summary.columns:
+            if metric not in part.columns:
+                raise KeyError(f"unknown metric {metric!r}")
+            per_point = part.groupby(["reading", "point"])[metric].mean().rename(metric)
+            summary = summary.merge(per_point.reset_index(), on=["reading", "point"])
+        if name is not None:
+            summary[_SCENARIO_SET] = name
+        tables.append(summary)
+    summary = pd.concat(tables, ignore_index=True)
+    da = xr.DataArray.from_series(summary.set_index([*split, *axes])[metric])
+    if "reading" in split:  # table order, not sorted
+        da = da.reindex(reading=list(dict.fromkeys(df["reading"])))
+    if _SCENARIO_SET in split:
+        da = da.reindex({_SCENARIO_SET: list(sets.index)})
+    for c in ["reading", "limits"] + [c for c in df.columns if c.startswith("model.")]:
+        if c not in df.columns or c in split:
+            continue
+        if df[c].nunique(dropna=False) == 1:
+            da.coords[c] = df[c].iloc[0]
+        elif "reading" in split and (df.groupby("reading")[c].nunique(dropna=False) == 1).all():
+            da.coords[c] = ("reading", df.groupby("reading")[c].first()
+                            .reindex(da["reading"].values).to_numpy())
+    if sets is not None:  # each cell is over a set's scenarios (all of them when pooled)
+        cells = df.groupby(_SCENARIO_SET, sort=False)[["reading", "point"]].apply(
+            lambda g: len(g.drop_duplicates()))
+        da.attrs["scenarios"] = " + ".join(f"{n}[{k // cells[n]}]" for n, k in sets.items())
     da.name = metric
     return da
 

@@ -114,8 +114,11 @@ def test_ci_smoke_cli_outputs(tmp_path):
     assert manifest["complete"] and manifest["environment"]["jax"] == jax.__version__
     assert manifest["points"]["infeasible"] == 2
     assert "best points" in r.stdout
-    grid = R.load_grid(tmp_path, "escape_rate")
-    assert grid.dims == ("gains.c1", "gains.c2") and grid.shape == (3, 3)
+    grid = R.load_grid(tmp_path, "escape_rate")  # the paper case and the random U-traps
+    assert grid.dims == ("scenario.name", "gains.c1", "gains.c2") and grid.shape == (2, 3, 3)
+    pooled = R.load_grid(tmp_path, "escape_rate", pool_scenarios=True)
+    assert pooled.dims == ("gains.c1", "gains.c2") and pooled.attrs["scenarios"] == (
+        "paper_u_trap[1] + u_trap[3]")
 
 
 @pytest.mark.parametrize("override, message", [

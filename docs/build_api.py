@@ -13,9 +13,11 @@ from __future__ import annotations
 import argparse
 import functools
 import html
+import os
 import pkgutil
 import re
 import sys
+import tempfile
 import warnings
 from pathlib import Path
 
@@ -95,9 +97,20 @@ def build(out: Path) -> list[str]:
     _list_every_submodule(pdoc.doc.Module)
     pdoc.render.configure(docformat="restructuredtext", show_source=True,
                           footer_text=f"swarm_jax {swarm_jax.__version__}")
+    out = Path(out).resolve()
+    cwd = os.getcwd()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        pdoc.pdoc(*modules(), output_directory=out)
+        # pdoc reads a module name that is also a directory of the working directory (the
+        # checkout's swarm_jax/ from the repository root) as that path, and warns when the
+        # imported package lies elsewhere (a non-editable install): the names given here are
+        # modules, the ones imported, so pdoc runs from a directory that holds none of them
+        with tempfile.TemporaryDirectory() as neutral:
+            os.chdir(neutral)
+            try:
+                pdoc.pdoc(*modules(), output_directory=out)
+            finally:
+                os.chdir(cwd)
     problems = [f"warning: {w.category.__name__}: {w.message} ({w.filename}:{w.lineno})"
                 for w in caught]
     return problems + [f"unconverted reST: {x}" for x in leftovers(out)]

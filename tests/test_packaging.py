@@ -208,15 +208,22 @@ def test_documented_optuna_command_runs(tmp_path):
 
 
 def test_api_reference_builds_without_warnings(tmp_path):
-    r = subprocess.run([sys.executable, str(ROOT / "docs" / "build_api.py"), str(tmp_path)],
-                       capture_output=True, text=True, timeout=600, cwd=ROOT)
+    """From the repository root, with the package imported from elsewhere (as from a
+    non-editable install): pdoc must not take the checkout's swarm_jax/ for the module."""
+    site = tmp_path / "site"
+    shutil.copytree(ROOT / "swarm_jax", site / "swarm_jax",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    out = tmp_path / "api"
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    r = subprocess.run([sys.executable, str(ROOT / "docs" / "build_api.py"), str(out)],
+                       capture_output=True, text=True, timeout=600, cwd=ROOT, env=env)
     assert r.returncode == 0, r.stderr[-5000:]
     assert not r.stderr.strip()
     for name in ("swarm_jax", "swarm_jax.rollout", "swarm_jax.sweep", "swarm_jax.cli.sim",
                  "swarm_jax.search.strategies", "swarm_jax.config"):
-        page = tmp_path / (name.replace(".", "/") + ".html")
+        page = out / (name.replace(".", "/") + ".html")
         assert page.stat().st_size > 5000, name
-    top = (tmp_path / "swarm_jax.html").read_text()  # the reference browses from the top
+    top = (out / "swarm_jax.html").read_text()  # the reference browses from the top
     for mod in ("rollout", "params", "sweep", "results", "config", "cli", "search"):
         assert f'href="swarm_jax/{mod}.html"' in top, mod
 

@@ -109,6 +109,13 @@ def _defaults_groups(config_name: str) -> set[str]:
     return {k for d in defaults if isinstance(d, dict) for k in d if not k.startswith("override")}
 
 
+def _fits_a_screen(text: str) -> None:
+    """A ``--help`` page under 60 lines of at most 100 characters."""
+    lines = text.splitlines()
+    assert len(lines) < 60, f"{len(lines)} lines"
+    assert max(map(len, lines)) <= 100, max(lines, key=len)
+
+
 def _help_groups(text: str) -> dict[str, str]:
     """``group -> current choice`` of the group section of a ``--help`` page."""
     section = text.split("== Config groups", 1)[1].split("\n== Config:", 1)[0]
@@ -120,12 +127,15 @@ def _help_groups(text: str) -> dict[str, str]:
     ("swarm-sim", ["--config-name=search_trial"], "search_trial", "swarm-sim in trial mode"),
     ("swarm-sweep", [], "swarm_sweep", "swarm-sweep: run a study"),
     ("swarm-search", [], "swarm_search", "swarm-search: tune gains"),
+    ("swarm-calibrate", [], "swarm_calibrate", "swarm-calibrate: which reading"),
+    ("swarm-sweep", ["sweep=interpretations"], "swarm_sweep", "swarm-sweep: run a study"),
 ])
 def test_help_says_what_the_app_does_and_lists_only_its_groups(prog, args, config_name,
                                                                 first_line, tmp_path):
     r = _cli(prog, *args, "--help", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith(first_line)
+    _fits_a_screen(r.stdout)
     groups = _help_groups(r.stdout)
     assert set(groups) == _defaults_groups(config_name)
     assert "schema" not in r.stdout.split("== Config:")[0]  # no internal entry as an option
@@ -152,6 +162,7 @@ def test_argparse_help(prog, tmp_path):
     r = _cli(prog, "--help", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith(f"usage: {prog} ") and "--version" in r.stdout
+    _fits_a_screen(r.stdout)
     assert "``" not in r.stdout
 
 

@@ -204,7 +204,10 @@ def hydra_app(config_name: str, prog: str):
     config (``main(cfg)``), the result runs the task on it, as ``hydra.main`` does."""
     import hydra
 
+    from swarm_jax.cli.help import register_help_resolver
     from swarm_jax.config import CONFIG_PATH
+
+    register_help_resolver()
 
     def decorate(task):
         run = hydra.main(config_path=CONFIG_PATH, config_name=config_name,

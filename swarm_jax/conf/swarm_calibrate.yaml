@@ -52,8 +52,7 @@ hydra:
       on both paper cases, from their printed starts and perturbed ones), ranks every
       combination against what the paper reports, refines the grid round the best, reruns the
       winner with other steps, RK4, float64 and fresh perturbed starts, and draws its Figs. 6-8.
+      Resumable: the same command into the same hydra.run.dir computes only what is missing.
 
         swarm-calibrate                                  # about an hour on a 2-core CPU
         swarm-calibrate hydra.run.dir=outputs/calibration calibration.refine_rounds=0
-
-      Resumable: the same command into the same hydra.run.dir computes only what is missing.

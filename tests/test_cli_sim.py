@@ -1,6 +1,7 @@
 """``swarm-sim`` end to end, as a user runs it."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -24,7 +25,24 @@ def test_swarm_sim_writes_metrics_and_figures(tmp_path):
     assert "link_kd=eq25_printed" in record["reading"]
     for name in ("trajectory.png", "distances.png", "animation.gif"):
         assert (tmp_path / name).stat().st_size > 1000, name
-    assert "min_pair_distance" in r.stdout
+    # the terminal: what runs first, the metrics (rounded) before the figures are drawn, no
+    # third-party INFO lines (matplotlib's animation writer logs one at INFO)
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("swarm-sim: paper_wall (4 robots, 10 obstacle points), "
+                               "every equation as printed, limits=paper;")
+    assert "400 steps of 0.05 s (20 s simulated); 1 program to compile" in lines[0]
+    assert lines[1] == "compiling and running 400 steps ..."
+    assert re.fullmatch(r"done in [\d.]+ s: compiling [\d.]+ s \(\d+ programs?\), "
+                        r"running [\d.]+ s", lines[2])
+    metric = next(i for i, x in enumerate(lines) if x.startswith("  min_pair_distance "))
+    drawing = lines.index("drawing the figures and the animation ...")
+    assert metric < drawing
+    from swarm_jax.cli.terminal import format_metric
+
+    shown = lines[metric].split()[-1]
+    assert shown == format_metric("min_pair_distance", record["metrics"]["min_pair_distance"])
+    assert len(shown) <= 5  # 3 significant digits, the file keeps them all
+    assert "INFO" not in r.stdout + r.stderr and "[20" not in r.stdout
 
 
 @pytest.mark.parametrize("override, message", [

@@ -19,7 +19,8 @@ log = logging.getLogger("swarm_jax")
 
 
 def quiet_jax() -> None:
-    """Hydra's job logging sets the root logger to INFO; JAX's backend probing is noise there."""
+    """JAX's backend probing and absl's INFO lines off the terminal, whatever the root
+    logger's level (an app's own logging setup may lower it)."""
     for name in ("jax._src.xla_bridge", "jax._src.dispatch", "absl"):
         logging.getLogger(name).setLevel(logging.WARNING)
 

@@ -69,20 +69,47 @@ def write_figures(out_dir: Path, scn, traj, params: dict, metrics: dict, title: 
     return paths
 
 
-def run(cfg: DictConfig, out_dir: Path) -> dict:
+def what_runs(cfg: DictConfig, built) -> str:
+    """The first line of ``swarm-sim``: the scene, the reading and limits, the steps, the
+    programs to compile."""
+    from swarm_jax.neighbours import mode
+
+    scn, sim = built.scenarios, built.sim
+    n, m = int(np.sum(scn.robot_mask[0])), int(np.sum(scn.obstacle_mask[0]))
+    dt = float(built.params.sim.dt)
+    path = mode(sim, np.shape(scn.robot_x)[-1], np.shape(scn.obstacle_x)[-1])
+    programs = ("1 program to compile" if path == "dense" else
+                "1 program to compile (neighbour lists; one more for each overflow rerun)")
+    limits = limits_name(built.params.sim.v_max, built.params.sim.u_max)
+    return (f"swarm-sim: {cfg.scenario.name} ({n} robots, {m} obstacle points), "
+            f"{built.model.departures()}, limits={limits}; {sim.n_steps} steps of {dt:g} s "
+            f"({sim.n_steps * dt:g} s simulated); {programs}")
+
+
+def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
     """Simulate the configured scenario and write the outputs into ``out_dir``: ``metrics.json``
-    and, when a trajectory is recorded (``sim.record_every > 0``), the figures and
-    ``trajectory.nc``."""
+    and, when a trajectory is recorded (``sim.record_every > 0``), ``trajectory.nc`` and the
+    figures. Says what it does on the ``swarm_jax`` logger, with timings; ``report(record)``
+    is called once the metrics are in, before anything is drawn (``swarm-sim`` prints them
+    there). Returns the record of ``metrics.json``."""
+    from swarm_jax.cli.terminal import compile_clock
+
     built = C.build(cfg)
     n = batch_size(built.scenarios)
     idx = cfg.scenario.index
     if not 0 <= idx < n:
         raise C.ConfigError(f"scenario.index must be in [0, {n}), got {idx}")
+    log.info(what_runs(cfg, built))
     scn = take(built.scenarios, idx)
+    log.info("compiling and running %d steps ...", built.sim.n_steps)
     t0 = time.perf_counter()
-    metrics, traj = simulate(built.params, scn, built.model, built.sim)
-    jax.block_until_ready(metrics)
+    with compile_clock() as clock:
+        metrics, traj = simulate(built.params, scn, built.model, built.sim)
+        jax.block_until_ready(metrics)
     wall = time.perf_counter() - t0
+    log.info("done in %.1f s: compiling %.1f s (%d program%s), running %.1f s", wall,
+             clock.seconds, clock.programs, "" if clock.programs == 1 else "s",
+             max(wall - clock.seconds, 0.0))
     m = {k: _json_value(v) for k, v in vars(metrics).items()}
     record = {
         "scenario": {"name": cfg.scenario.name, "family": cfg.scenario.family,
@@ -96,10 +123,13 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
                 "metric_every": built.sim.metric_every, "dtype": str(built.dtype)},
         "metrics": m,
         "wall_seconds": wall,
+        "compile_seconds": clock.seconds,
         "jax_version": jax.__version__,
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(record, indent=2) + "\n")
+    if report is not None:
+        report(record)
     g = built.params.gains
     sp = built.params.sim
     # the title names the reading that ran (its departures from the text) and the limits, not
@@ -108,6 +138,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
              f"limits={record['limits']} (v_max={float(sp.v_max):g}, u_max={float(sp.u_max):g}),"
              f" c1={g.c1:g}, c2={g.c2:g}")
     if traj is not None:
+        t0 = time.perf_counter()
         traj = jax.tree_util.tree_map(np.asarray, traj)
         scn = jax.tree_util.tree_map(np.asarray, scn)
         ds = store.trajectory_dataset(
@@ -116,14 +147,18 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
             record_every=built.sim.record_every, source="swarm-sim")
         store.write(ds, out_dir / store.TRAJECTORY)
         mfloat = {k: float(np.asarray(v)) for k, v in vars(metrics).items()}
-        write_figures(out_dir, scn, traj, flat_params(built.params), mfloat, title,
-                      cfg.snapshots, cfg.animate)
+        log.info("drawing the figures%s ...", " and the animation" if cfg.animate else "")
+        paths = write_figures(out_dir, scn, traj, flat_params(built.params), mfloat, title,
+                              cfg.snapshots, cfg.animate)
+        log.info("wrote %s, %s in %.1f s", store.TRAJECTORY, ", ".join(p.name for p in paths),
+                 time.perf_counter() - t0)
     return record
 
 
 def search_trial(cfg: DictConfig, out_dir: Path) -> float:
     """Trial mode (``--config-name=search_trial``): the search objective of ``cfg.gains`` over
     the study's training scenarios, the float a Hydra sweeper (Optuna) minimises."""
+    from swarm_jax.cli.terminal import significant
     from swarm_jax.search.config import evaluate_trial
 
     t0 = time.perf_counter()
@@ -134,7 +169,8 @@ def search_trial(cfg: DictConfig, out_dir: Path) -> float:
               "value": value, "objectives": {k: _json_value(v) for k, v in obj.items()},
               "wall_seconds": time.perf_counter() - t0}
     (out_dir / "trial.json").write_text(json.dumps(record, indent=2) + "\n")
-    print(f"{cfg.study}: objective {value:.6g} ({obj})")
+    parts = ", ".join(f"{k} {significant(float(v), 4)}" for k, v in obj.items())
+    print(f"{cfg.study}: objective {significant(value, 4)} ({parts})")
     return value
 
 
@@ -143,15 +179,19 @@ def main(cfg: DictConfig) -> float:
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     if cfg.get("search_trial"):
         return search_trial(cfg, out_dir)
-    record = run(cfg, out_dir)
-    m = record["metrics"]
-    width = max(map(len, m))
-    print(f"{cfg.scenario.name} | {record['departures']} | limits={record['limits']}")
-    for k, v in m.items():
-        print(f"  {k:<{width}}  {v}")
+    record = run(cfg, out_dir, report=print_metrics)
     print(f"outputs in {out_dir}")
-    log.info("metrics written to %s", out_dir / "metrics.json")
-    return float(m["final_distance"])
+    return float(record["metrics"]["final_distance"])
+
+
+def print_metrics(record: dict) -> None:
+    """The metrics of a run, rounded for people (``metrics.json`` keeps every digit)."""
+    from swarm_jax.cli.terminal import metric_lines
+    from swarm_jax.store import from_json_value
+
+    m = {k: from_json_value(v) for k, v in record["metrics"].items()}
+    print("metrics (rounded; metrics.json has every digit):")
+    print("\n".join(metric_lines(m)), flush=True)
 
 
 if __name__ == "__main__":

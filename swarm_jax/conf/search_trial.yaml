@@ -11,6 +11,7 @@ defaults:
   - limits: paper          # actuator limits: paper (calibrated) | none
   - search_study: u_trap_c1c2
   - override hydra/help: swarm_jax
+  - override hydra/job_logging: swarm_jax   # no third-party INFO on the terminal
   - _self_
 
 infeasible_value: 10.0    # returned for points breaking c1 < c2 (the objective is <= 2.1)

@@ -7,6 +7,7 @@ defaults:
   - limits: paper          # actuator limits: paper (calibrated) | none
   - scenario: paper_u_trap
   - override hydra/help: swarm_jax
+  - override hydra/job_logging: swarm_jax   # no third-party INFO on the terminal
   - _self_
 
 sim:

@@ -9,6 +9,7 @@ defaults:
   - search: sobol         # grid | random | sobol | es | evosax | optax | es_grad
   - search_study: u_trap_c1c2
   - override hydra/help: swarm_jax
+  - override hydra/job_logging: swarm_jax   # no third-party INFO on the terminal
   - _self_
 
 budget: 128               # evaluations: one point run over every training scenario

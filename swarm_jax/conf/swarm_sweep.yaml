@@ -8,6 +8,7 @@ defaults:
   - _self_
   - sweep: default
   - override hydra/help: swarm_jax
+  - override hydra/job_logging: swarm_jax   # no third-party INFO on the terminal
 
 sim:
   dt: 0.05

@@ -1,0 +1,114 @@
+"""What the apps show on the terminal: their log lines, the time JAX spends compiling, metrics
+rounded for people (the files keep every digit).
+
+    with compile_clock() as clock:
+        metrics, traj = simulate(...)
+    clock.seconds, clock.programs          # tracing + lowering + compiling, programs built
+    format_metric("max_speed", 2.000000238418579)   # '2.00'
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+from dataclasses import dataclass
+
+#: JAX's events (``jax.monitoring``) for the stages of building a program.
+_COMPILE_EVENTS = ("/jax/core/compile/jaxpr_trace_duration",
+                   "/jax/core/compile/jaxpr_to_mlir_module_duration",
+                   "/jax/core/compile/backend_compile_duration")
+
+
+class ConsoleFormatter(logging.Formatter):
+    """The terminal's log lines (``hydra/job_logging: swarm_jax``): swarm_jax's own messages
+    as they are; warnings and errors as ``warning: ...``, with the logger's name when it is not
+    swarm_jax's."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        msg = record.getMessage()
+        if record.exc_info:
+            msg += "\n" + self.formatException(record.exc_info)
+        if record.levelno < logging.WARNING:
+            return msg
+        who = "" if record.name.split(".")[0] == "swarm_jax" else f" ({record.name})"
+        return f"{record.levelname.lower()}: {msg}{who}"
+
+
+@dataclass
+class CompileClock:
+    """Seconds spent building programs (tracing, lowering, compiling) and how many were
+    compiled (``programs``; a program read from the persistent cache is not compiled)."""
+
+    seconds: float = 0.0
+    programs: int = 0
+
+    def __call__(self, event: str, duration: float, **_) -> None:
+        if event in _COMPILE_EVENTS:
+            self.seconds += duration
+            self.programs += event == _COMPILE_EVENTS[-1]
+
+
+@contextlib.contextmanager
+def compile_clock():
+    """A :class:`CompileClock` counting while the block runs (a ``jax.monitoring`` listener,
+    removed on exit)."""
+    import jax.monitoring
+
+    clock = CompileClock()
+    jax.monitoring.register_event_duration_secs_listener(clock)
+    try:
+        yield clock
+    finally:
+        jax.monitoring.unregister_event_duration_listener(clock)
+
+
+def significant(v: float, digits: int = 3) -> str:
+    """``v`` to ``digits`` significant digits, trailing zeros kept, no exponent for the
+    magnitudes of a run (``2.00``, ``0.00478``, ``244``, ``12300``)."""
+    if not math.isfinite(v):
+        return str(v)
+    if v == 0:
+        return "0"
+    places = digits - 1 - math.floor(math.log10(abs(v)))
+    return f"{v:.{places}f}" if places > 0 else f"{round(v, places):.0f}"
+
+
+#: How each metric of :mod:`swarm_jax.metrics` reads: times in seconds to the sampling's
+#: 0.1 s, lengths and speeds to 3 significant digits, sides and turns as words. A metric not
+#: named here prints to 3 significant digits (booleans as yes / no).
+_TIMES = {"time_to_target", "links_time", "formed_time", "first_turn_time", "overspeed_time"}
+_SIDES = {"passed_side": ("left", "right"), "first_turn_direction": ("left", "right")}
+_NEVER = {"time_to_target": "never", "links_time": "never", "formed_time": "never",
+          "first_turn_time": "never", "passed_side": "never", "first_turn_direction": "none",
+          "escaped": "n/a (not a trap)", "formation_error": "n/a (never formed)",
+          "formation_error_max": "n/a (never formed)",
+          "shape_distortion": "n/a (never formed)"}
+
+
+def format_metric(name: str, value) -> str:
+    """One metric as a person reads it (the files keep full precision)."""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int):
+        return str(value)
+    v = float(value)
+    if math.isnan(v):
+        return _NEVER.get(name, "nan")
+    if name == "escaped":
+        return "yes" if v else "no"
+    if name in _SIDES:
+        return _SIDES[name][0] if v > 0 else _SIDES[name][1]
+    if name in _TIMES:
+        return f"{v:.1f} s"
+    if name == "swept_angle":
+        return f"{v:.0f} degrees"
+    if name == "collisions":
+        return f"{v:.0f}"
+    return significant(v)
+
+
+def metric_lines(metrics: dict) -> list[str]:
+    """``  name  value`` for every metric, aligned, rounded by :func:`format_metric`."""
+    width = max(map(len, metrics), default=0)
+    return [f"  {k:<{width}}  {format_metric(k, v)}" for k, v in metrics.items()]

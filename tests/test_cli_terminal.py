@@ -1,0 +1,67 @@
+"""``swarm_jax.cli.terminal``: metrics rounded for people, the compile clock, the log lines."""
+
+import logging
+import math
+
+import jax
+import jax.numpy as jnp
+import pytest
+
+from swarm_jax.cli.terminal import (
+    ConsoleFormatter,
+    compile_clock,
+    format_metric,
+    metric_lines,
+    significant,
+)
+
+
+@pytest.mark.parametrize("v, text", [
+    (2.000000238418579, "2.00"), (0.2500014901161194, "0.250"), (19.106901168823242, "19.1"),
+    (519.433349609375, "519"), (0.0047767567448318005, "0.00478"), (12345.0, "12300"),
+    (-331.56402587890625, "-332"), (0.0, "0"), (math.inf, "inf"), (999.6, "1000"),
+])
+def test_three_significant_digits(v, text):
+    assert significant(v) == text
+
+
+@pytest.mark.parametrize("name, v, text", [
+    ("max_speed", 2.000000238418579, "2.00"), ("time_to_target", 270.5, "270.5 s"),
+    ("time_to_target", math.nan, "never"), ("reached", True, "yes"), ("collisions", 3, "3"),
+    ("escaped", 1.0, "yes"), ("escaped", math.nan, "n/a (not a trap)"),
+    ("passed_side", -1.0, "right"), ("first_turn_direction", 1.0, "left"),
+    ("swept_angle", -331.56402587890625, "-332 degrees"),
+    ("formation_error", math.nan, "n/a (never formed)"),
+    ("a_metric_added_later", 0.123456, "0.123"),
+])
+def test_metrics_read_as_people_read_them(name, v, text):
+    assert format_metric(name, v) == text
+
+
+def test_metric_lines_are_aligned():
+    lines = metric_lines({"reached": True, "min_pair_distance": 19.106901168823242})
+    assert lines == ["  reached            yes", "  min_pair_distance  19.1"]
+
+
+def test_compile_clock_counts_the_programs_built_inside_it():
+    f = jax.jit(lambda x: jnp.sin(x) * 3.0 + 1.0)
+    with compile_clock() as clock:
+        f(jnp.arange(7.0)).block_until_ready()
+    assert clock.programs >= 1 and clock.seconds > 0
+    before = (clock.seconds, clock.programs)
+    f(jnp.arange(7.0)).block_until_ready()  # outside: not counted (and cached anyway)
+    with compile_clock() as again:
+        f(jnp.arange(7.0)).block_until_ready()
+    assert (clock.seconds, clock.programs) == before and again.programs == 0
+
+
+def test_console_lines_plain_for_swarm_jax_named_for_others():
+    fmt = ConsoleFormatter()
+
+    def line(name, level, msg):
+        return fmt.format(logging.LogRecord(name, level, __file__, 1, msg, (), None))
+
+    assert line("swarm_jax", logging.INFO, "study x: 4 points") == "study x: 4 points"
+    assert line("swarm_jax.sweep", logging.WARNING, "incomplete") == "warning: incomplete"
+    assert line("jax._src.xla_bridge", logging.WARNING, "no GPU") == (
+        "warning: no GPU (jax._src.xla_bridge)")

@@ -18,7 +18,22 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from swarm_jax.rollout import Trajectory  # noqa: E402
 from swarm_jax.scenarios import Scenario  # noqa: E402
 
-ROBOT_COLOURS = plt.get_cmap("tab10").colors
+#: Robot colours: Okabe and Ito's colour-blind-safe palette without its vermillion (the
+#: target's), black (the obstacles') and yellow (too faint on white); a robot beyond the
+#: fifth takes the palette again with a dashed path.
+ROBOT_COLOURS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9")
+#: The target: vermillion, a colour no robot has.
+TARGET_COLOUR = "#D55E00"
+#: More robots than this share one legend entry (the paths) instead of one each.
+MAX_ROBOT_ENTRIES = 8
+
+
+def robot_colour(i: int):
+    return ROBOT_COLOURS[i % len(ROBOT_COLOURS)]
+
+
+def _robot_style(i: int) -> str:
+    return "-" if i < len(ROBOT_COLOURS) else "--"
 
 
 def _np(x):
@@ -48,13 +63,55 @@ def _links(px, py, r_alpha):
     return segs
 
 
+def outcome_text(metrics: dict) -> str:
+    """A run's outcome for a title: reached (when) or not, and ``STALLED``, ``IMPLAUSIBLE``
+    (a peak speed above ``metric.implausible_factor`` x the cruise speed) or ``DIVERGED``
+    when the metrics say so."""
+    ttt = metrics.get("time_to_target", float("nan"))
+    reached = bool(metrics.get("reached"))
+    words = [f"reached at t={ttt:.0f} s" if reached and ttt == ttt else
+             ("reached" if reached else "not reached")]
+    if metrics.get("stalled"):
+        words.append("STALLED")
+    if metrics.get("implausible"):
+        words.append(f"IMPLAUSIBLE (peak speed {metrics.get('max_speed', float('nan')):.3g})")
+    if metrics.get("nonfinite"):
+        words.append("DIVERGED")
+    return "; ".join(words)
+
+
+def _snapshot_labels(ax, px, py, t, snaps, r_alpha: float) -> None:
+    """One ``t=...`` label per place: snapshots whose swarms lie within ``r_alpha`` of each
+    other (a stalled swarm) share one label listing their times."""
+    places: list[tuple[float, float, list[float]]] = []
+    for s in snaps:
+        cx, top = float(px[s].mean()), float(py[s].max())
+        for place in places:
+            if np.hypot(place[0] - cx, place[1] - top) < r_alpha:
+                place[2].append(t[s])
+                break
+        else:
+            places.append((cx, top, [t[s]]))
+    for cx, top, times in places:
+        ax.annotate("t=" + ", ".join(f"{x:.0f}" for x in times) + " s", (cx, top + 6),
+                    ha="center", fontsize=7, zorder=6,
+                    bbox=dict(boxstyle="round,pad=0.15", fc="w", ec="none", alpha=0.7))
+
+
+def _legend_below(ax, ncol: int = 4):
+    """The legend under the axes, off the paths."""
+    return ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=ncol,
+                     frameon=False)
+
+
 def plot_trajectory(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: float,
                     title: str = "", n_snapshots: int = 5, ax=None, metrics: dict | None = None):
     """Obstacles with their sensing circles, the target, every robot's path, and formation
-    snapshots with their links (Fig. 6/8). Coordinates in the paper's length unit."""
+    snapshots with their links (Fig. 6/8). Coordinates in the paper's length unit; the
+    legend sits below the map; a stalled, implausible or diverged run says so in the title."""
     own = ax is None
     if own:
-        fig, ax = plt.subplots(figsize=(8, 7), dpi=150)
+        fig, ax = plt.subplots(figsize=(8, 7.5), dpi=150)
     px, py, t = _active_paths(scn, traj)
     active = _np(scn.robot_mask).astype(bool)
     x0, y0 = _np(scn.robot_x)[active], _np(scn.robot_y)[active]
@@ -67,13 +124,16 @@ def plot_trajectory(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: flo
         ax.plot([], [], ls=":", c="0.6", label=f"sensing range $r^\\beta$ ({sense} rotation)")
     tx = float(scn.target_x) + float(scn.target_vx) * t
     ty = float(scn.target_y) + float(scn.target_vy) * t
-    ax.plot(tx, ty, c="tab:red", lw=0.8, alpha=0.5)
-    ax.scatter([float(scn.target_x)], [float(scn.target_y)], marker="*", s=300, c="tab:red",
-               label="target", zorder=4)
-    for i in range(px.shape[1]):
-        c = ROBOT_COLOURS[i % 10]
+    ax.plot(tx, ty, c=TARGET_COLOUR, lw=0.8, alpha=0.5)
+    ax.scatter([float(scn.target_x)], [float(scn.target_y)], marker="*", s=300,
+               c=TARGET_COLOUR, edgecolors="k", linewidths=0.6, label="target", zorder=4)
+    n = px.shape[1]
+    for i in range(n):
+        c = robot_colour(i)
+        label = (f"robot {i + 1}" if n <= MAX_ROBOT_ENTRIES else
+                 f"paths of the {n} robots" if i == 0 else None)
         ax.plot(np.r_[x0[i], px[:, i]], np.r_[y0[i], py[:, i]], c=c, lw=1.2,
-                label=f"robot {i + 1}")
+                ls=_robot_style(i), label=label)
         ax.scatter([x0[i]], [y0[i]], c=[c], marker="o",
                    s=30, edgecolors="k", zorder=4)
     t_end = t[-1]
@@ -82,46 +142,49 @@ def plot_trajectory(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: flo
     snaps = np.unique(np.searchsorted(t, np.linspace(t[0], t_end, n_snapshots)).clip(0, len(t) - 1))
     for s in snaps:
         ax.add_collection(LineCollection(_links(px[s], py[s], r_alpha), colors="0.2", lw=1.0))
-        ax.scatter(px[s], py[s], c=[ROBOT_COLOURS[i % 10] for i in range(px.shape[1])], s=25,
+        ax.scatter(px[s], py[s], c=[robot_colour(i) for i in range(n)], s=25,
                    edgecolors="k", zorder=5)
-        ax.annotate(f"t={t[s]:.0f} s", (px[s].mean(), py[s].max() + 6), ha="center", fontsize=7)
+    _snapshot_labels(ax, px, py, t, snaps, r_alpha)
     ax.set_aspect("equal")
     ax.set_xlabel("x (length unit)")
     ax.set_ylabel("y (length unit)")
     if metrics:
-        reached = "reached" if metrics.get("reached") else "not reached"
-        ttt = metrics.get("time_to_target")
-        extra = f" at t={ttt:.0f} s" if reached == "reached" and ttt == ttt else ""
         title = (title + "\n" if title else "") + (
-            f"{reached}{extra}; "
+            f"{outcome_text(metrics)}; "
             f"formation error {metrics.get('formation_error', float('nan')):.2f}; "
             f"min pair distance {metrics.get('min_pair_distance', float('nan')):.1f}; "
             f"collisions {int(metrics.get('collisions', 0))}")
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, loc="best")
+    _legend_below(ax)
     ax.grid(alpha=0.3)
     return ax.figure if own else ax
 
 
 def plot_distances(scn: Scenario, traj: Trajectory, r0: float, r_alpha: float, ax=None,
                    title: str = ""):
-    """Distance of every robot pair over time (Fig. 7), with ``r0`` and ``r_alpha`` marked."""
+    """Distance of every robot pair over time (Fig. 7), with ``r0`` and ``r_alpha`` marked;
+    the distance axis spans the data (from 0), the legend sits beside the axes."""
     own = ax is None
     if own:
-        fig, ax = plt.subplots(figsize=(8, 4), dpi=150)
+        fig, ax = plt.subplots(figsize=(9, 4), dpi=150)
     px, py, t = _active_paths(scn, traj)
     n = px.shape[1]
+    top = max(r0, r_alpha)
+    k = 0
     for i in range(n):
         for j in range(i + 1, n):
-            ax.plot(t, np.hypot(px[:, i] - px[:, j], py[:, i] - py[:, j]), lw=1.2,
-                    label=f"$d_{{{i + 1}{j + 1}}}$")
+            d = np.hypot(px[:, i] - px[:, j], py[:, i] - py[:, j])
+            top = max(top, float(np.nanmax(d, initial=0.0)))
+            ax.plot(t, d, lw=1.2, c=robot_colour(k), ls=_robot_style(k % 12),
+                    label=f"$d_{{{i + 1}{j + 1}}}$" if n * (n - 1) // 2 <= 12 else None)
+            k += 1
     ax.axhline(r0, c="k", ls="--", lw=0.8, label="$r_0^\\alpha$ (desired)")
-    ax.axhline(r_alpha, c="0.5", ls=":", lw=0.8, label="$r^\\alpha$ (neighbour radius)")
+    ax.axhline(r_alpha, c="0.45", ls=":", lw=1.0, label="$r^\\alpha$ (neighbour radius)")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("distance between robots (length unit)")
-    ax.set_ylim(0, max(3 * r_alpha, r0 * 1.5))
+    ax.set_ylim(0, 1.05 * top)
     ax.set_title(title or "Distances between robots (cf. Fig. 7)", fontsize=9)
-    ax.legend(fontsize=7, ncol=4)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     ax.grid(alpha=0.3)
     return ax.figure if own else ax
 
@@ -183,8 +246,8 @@ def save_gif(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: float, pat
     ox0, oy0, _ = _obstacles(scn)
     obs = ax.scatter(ox0, oy0, s=50, c="k", marker="s", label="obstacle")
     tgt = ax.scatter([float(scn.target_x)], [float(scn.target_y)], marker="*", s=200,
-                     c="tab:red", label="target")
-    bots = ax.scatter(px[0], py[0], s=30, c=[ROBOT_COLOURS[i % 10] for i in range(px.shape[1])],
+                     c=TARGET_COLOUR, edgecolors="k", linewidths=0.6, label="target")
+    bots = ax.scatter(px[0], py[0], s=30, c=[robot_colour(i) for i in range(px.shape[1])],
                       edgecolors="k", zorder=5)
     ax.legend(fontsize=7, loc="upper left")
     links = LineCollection([], colors="0.2", lw=1.0)
@@ -250,10 +313,12 @@ def plot_metric_map(summary, x: str, y: str, metric: str, ax, cmap="viridis", vm
         t = table.reset_index()
         mappable = ax.scatter(t[x], t[y], c=t[metric], cmap=cmap, vmin=vmin, vmax=vmax, s=25)
     if mark_paper and {x, y} <= set(PAPER_POINT):
-        ax.scatter([PAPER_POINT[x]], [PAPER_POINT[y]], marker="*", s=250, c="tab:red",
-                   edgecolors="w", label="paper (c1 = 0.7, c2 = 1.8)", zorder=5)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="upper left", fontsize=8)
+        # white with a black edge: visible on every colour map
+        ax.scatter([PAPER_POINT[x]], [PAPER_POINT[y]], marker="*", s=250, c="w",
+                   edgecolors="k", label="paper (c1 = 0.7, c2 = 1.8)", zorder=5)
+    if ax.get_legend_handles_labels()[0]:  # below the map, off its cells
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=8,
+                  frameon=False)
     ax.set_xlabel(_axis_label(x))
     ax.set_ylabel(_axis_label(y))
     return mappable
@@ -315,11 +380,13 @@ def plot_sweep_heatmap(df, summary, axes, title: str = ""):
                                aggfunc="mean", sort=False)
         fig, a1 = plt.subplots(figsize=(1.6 * table.shape[1] + 4, 0.45 * table.shape[0] + 2),
                                dpi=110)
-        im = a1.imshow(table.to_numpy(float), cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
+        # viridis, not red/green: success reads by lightness for every colour vision
+        im = a1.imshow(table.to_numpy(float), cmap="viridis", vmin=0, vmax=1, aspect="auto")
         a1.set_xticks(range(table.shape[1]), table.columns, rotation=20, ha="right")
         a1.set_yticks(range(table.shape[0]), table.index, fontsize=8)
         for (i, j), v in np.ndenumerate(table.to_numpy(float)):
-            a1.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=8)
+            a1.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=8,
+                    color="k" if v > 0.6 else "w")
         fig.colorbar(im, ax=a1, label="success (reached, no collision)")
         a1.set_title(title, fontsize=10)
     fig.tight_layout()
@@ -388,16 +455,16 @@ def plot_large_scene(scn: Scenario, traj: Trajectory | None = None, r_alpha: flo
                         va="bottom", fontsize=8, weight="bold" if last else None, zorder=6,
                         bbox=dict(boxstyle="round,pad=0.15", fc="w", ec="none", alpha=0.7))
     swarm(x0, y0, faint=traj is not None, label=f"start ({n} robots, colour = index)")
-    ax.scatter([float(scn.target_x)], [float(scn.target_y)], marker="*", s=250, c="tab:red",
-               edgecolors="w", label="target", zorder=5)
+    ax.scatter([float(scn.target_x)], [float(scn.target_y)], marker="*", s=250,
+               c=TARGET_COLOUR, edgecolors="w", label="target", zorder=5)
     ax.autoscale_view()
     ax.set_aspect("equal")
     ax.set_xlabel("x (length unit)")
     ax.set_ylabel("y (length unit)")
     if metrics:
-        reached = "reached" if metrics.get("reached") else "not reached"
         title = (title + "\n" if title else "") + (
-            f"{reached}; connectivity {metrics.get('connectivity', float('nan')):.2f}; "
+            f"{outcome_text(metrics)}; "
+            f"connectivity {metrics.get('connectivity', float('nan')):.2f}; "
             f"min pair distance {metrics.get('min_pair_distance', float('nan')):.1f}; "
             f"collisions {int(metrics.get('collisions', 0))}")
     ax.set_title(title, fontsize=9)

@@ -776,7 +776,8 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
             f"{len(study.readings)} readings = {n_var * len(study.readings)} variants; "
             f"{report['infeasible']} infeasible points left out; shard "
             f"{execution.shard_index + 1}/{execution.shard_count}: {len(mine)} chunks, "
-            f"{len(mine) - len(todo)} already done, {n_dev} device(s)")
+            f"{len(mine) - len(todo)} already done, {n_dev} device(s); {study.sim.n_steps} "
+            f"steps each; {len({r for r, _ in todo})} program(s) to compile")
         _compute(study, out_dir, manifest, points, todo, C, C_pad, devices, execution.progress)
 
         _, missing = verify_shard(out_dir, manifest)

@@ -1,6 +1,6 @@
 """``swarm-calibrate``: which reading and which actuator limits reproduce the paper's figures?
 
-    swarm-calibrate                                   # about 30 min on a 2-core CPU
+    swarm-calibrate                                   # about an hour on a 2-core CPU
     swarm-calibrate hydra.run.dir=outputs/calibration calibration.robustness=false
 
 Runs the calibration study (``swarm_jax/conf/sweep/calibration.yaml``: every combination of the
@@ -93,13 +93,19 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
 def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
     from swarm_jax import calibration as K
     from swarm_jax.cli.sweep import record_run
+    from swarm_jax.cli.terminal import stage as stage_of
     from swarm_jax.results import RESULTS
     from swarm_jax.sweep import atomic_write_bytes, collect, parquet_bytes, run_study
 
     c = cfg.calibration
     study = C.study(cfg)
-    manifest = run_study(study, out_dir, execution, log=log.info,
-                         on_accept=lambda m: record_run(cfg, out_dir, m))
+    log.info("swarm-calibrate: the calibration study, then up to %d refinement(s) round the "
+             "best, %sthe winner's Figs. 6-8 (about an hour on a 2-core CPU; each stage is "
+             "resumable)", c.refine_rounds,
+             f"the winner's robustness ({c.copies} perturbed starts), " if c.robustness else "")
+    with stage_of(log.info, "the calibration study"):
+        manifest = run_study(study, out_dir, execution, log=log.info,
+                             on_accept=lambda m: record_run(cfg, out_dir, m))
     if not manifest["complete"]:
         log.warning("incomplete: run the same command again to compute the missing chunks")
         return manifest
@@ -125,7 +131,8 @@ def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
                  edge or "no axis", len(current.readings),
                  {a.name: list(a.values) for a in current.space.axes})
         sub = out_dir / f"refine{stage}"
-        manifest = run_study(current, sub, execution, log=log.info)
+        with stage_of(log.info, f"refinement {stage}"):
+            manifest = run_study(current, sub, execution, log=log.info)
         if not manifest["complete"]:
             log.warning("incomplete: run the same command again to compute the missing chunks")
             return manifest
@@ -153,15 +160,18 @@ def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
     for line in summary["unmatched"]:
         print(f"  {line}")
     if c.robustness:
-        rob = K.robustness(model, params, n_steps=study.sim.n_steps, jitter=float(c.jitter),
-                           copies=int(c.copies), seed=int(c.seed))
+        with stage_of(log.info, f"robustness of the winner (other steps, RK4, float64, "
+                                f"{c.copies} perturbed starts)"):
+            rob = K.robustness(model, params, n_steps=study.sim.n_steps,
+                               jitter=float(c.jitter), copies=int(c.copies), seed=int(c.seed))
         rob.to_csv(out_dir / "robustness.csv", index=False)
         (out_dir / "robustness.md").write_text(rob.to_markdown(index=False, floatfmt=".4g")
                                                + "\n")
         summary["robustness"] = json.loads(rob.to_json(orient="records"))
         print("\nrobustness of the winner:")
         print(rob.to_markdown(index=False, floatfmt=".4g"))
-    summary["figures"] = figures(model, params, out_dir, study.sim.n_steps)
+    with stage_of(log.info, "the winner's Figs. 6-8"):
+        summary["figures"] = figures(model, params, out_dir, study.sim.n_steps)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     print(f"\noutputs in {out_dir}")
     return summary

@@ -81,11 +81,13 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     report = dataclasses.replace(problem, scenarios=S.stack([b for _, b in sets]))
     n_report = cfg.front_top + 2
     check_memory(report, n_report, limit, key="front_top")  # before any compute
-    log.info("study %s: %d axes %s, %d training scenarios, %d held-out, strategy %s, budget %d",
-             cfg.study, problem.dim, list(problem.names), problem.n_scenarios,
-             sizes[0], strat.name, cfg.budget)
+    log.info("study %s: %d axes %s, %d training scenarios, %d held-out, strategy %s, budget %d"
+             " evaluations of %d steps each; the evaluator and the report compile once each",
+             cfg.study, problem.dim, list(problem.names), problem.n_scenarios, sizes[0],
+             strat.name, cfg.budget, problem.sim.n_steps)
     t0 = time.perf_counter()
-    hist = run_search(problem, strat, int(cfg.budget), limit, log=log.info)
+    hist = run_search(problem, strat, int(cfg.budget), limit, log=log.info,
+                      progress=cfg.progress)
     wall = time.perf_counter() - t0
     out_dir.mkdir(parents=True, exist_ok=True)
     df = hist.frame()
@@ -158,19 +160,25 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
 
 
 def _print(summary: dict, out_dir: Path) -> None:
+    """The search's outcome for people: 4 significant digits (the files keep every one)."""
+    from swarm_jax.cli.terminal import significant
+
+    def num(v) -> str:
+        return "nan" if v is None else significant(float(v), 4)
+
     b = summary["best"]
     print(f"\n{summary['study']} / {summary['strategy']}: {summary['evaluations']} evaluations "
           f"({summary['rejected']} infeasible rejected, {summary['diverged_points']} diverged) "
           f"in {summary['wall_seconds']:.1f} s")
     names = [k for k in b if k.startswith("gains.")]
-    print("best (training): " + ", ".join(f"{k}={b[k]:.4g}" for k in names)
-          + f"  objective={b['objective']:.4g} escape={b['escape_rate']:.3g} "
-          f"formation_error={b['formation_error']}")
+    print("best (training): " + ", ".join(f"{k}={num(b[k])}" for k in names)
+          + f"  objective={num(b['objective'])} escape={num(b['escape_rate'])} "
+          f"formation_error={num(b['formation_error'])}")
     print("held-out and paper cases:")
     for r in summary["heldout"]:
         if r["point"] in ("best", "base"):
-            print(f"  {r['set']:<14} {r['point']:<6} escape={r['escape_rate']:.3g} "
-                  f"formation_error={r['formation_error']} objective={r['objective']}")
+            print(f"  {r['set']:<14} {r['point']:<6} escape={num(r['escape_rate'])} "
+                  f"formation_error={num(r['formation_error'])} objective={num(r['objective'])}")
     print(f"outputs in {out_dir}; best gains: {out_dir / 'gains' / 'best.yaml'}")
 
 

@@ -4,6 +4,8 @@ rounded for people (the files keep every digit).
     with compile_clock() as clock:
         metrics, traj = simulate(...)
     clock.seconds, clock.programs          # tracing + lowering + compiling, programs built
+    with stage(log.info, "robustness"):    # "robustness ...", "robustness: done in 4 min 03 s"
+        ...
     format_metric("max_speed", 2.000000238418579)   # '2.00'
 """
 
@@ -12,6 +14,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 #: JAX's events (``jax.monitoring``) for the stages of building a program.
@@ -61,6 +65,25 @@ def compile_clock():
         yield clock
     finally:
         jax.monitoring.unregister_event_duration_listener(clock)
+
+
+def duration(seconds: float) -> str:
+    """``12.3 s``, ``4 min 03 s``, ``1 h 02 min``."""
+    if seconds < 60:
+        return f"{seconds:.1f} s"
+    minutes, secs = divmod(round(seconds), 60)
+    if minutes < 60:
+        return f"{minutes} min {secs:02d} s"
+    return f"{minutes // 60} h {minutes % 60:02d} min"
+
+
+@contextlib.contextmanager
+def stage(log: Callable[[str], None], what: str):
+    """``what ...`` when the block starts, ``what: done in DURATION`` when it ends."""
+    log(f"{what} ...")
+    t0 = time.perf_counter()
+    yield
+    log(f"{what}: done in {duration(time.perf_counter() - t0)}")
 
 
 def significant(v: float, digits: int = 3) -> str:

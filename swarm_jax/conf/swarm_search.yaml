@@ -16,6 +16,7 @@ budget: 128               # evaluations: one point run over every training scena
 memory_limit_gb: null     # null: a quarter of the physical memory
 front_top: 5              # Pareto points (best objective first) also run on the held-out set
 plots: true
+progress: true            # a bar of the evaluations done
 
 hydra:
   run:

@@ -89,6 +89,7 @@ class SearchAppConfig(SearchStudyFields):
     memory_limit_gb: float | None = None  # None: a quarter of the physical memory
     front_top: int = 5  # Pareto points also evaluated on the held-out scenarios
     plots: bool = True
+    progress: bool = True  # a bar of the evaluations done (stderr)
 
 
 @dataclass

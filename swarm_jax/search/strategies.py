@@ -37,6 +37,7 @@ else the point stays.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib.util
 import math
@@ -142,11 +143,16 @@ class History:
     evaluations: int = 0
     infeasible: int = 0
     evaluate_seconds: float = 0.0  # wall time inside the compiled evaluator (rollouts)
+    # called with the number of evaluations each batch adds (a progress bar's update)
+    on_add: Callable[[int], None] | None = field(default=None, repr=False, compare=False)
 
     def add(self, round_: int, x: np.ndarray, obj: dict) -> None:
         self.batches.append((round_, np.asarray(x, float), obj))
-        self.evaluations += int(np.sum(obj["feasible"]))
+        added = int(np.sum(obj["feasible"]))
+        self.evaluations += added
         self.infeasible += int(np.sum(~obj["feasible"]))
+        if self.on_add is not None:
+            self.on_add(added)
 
     def frame(self) -> pd.DataFrame:
         """One row per evaluated point: ``round``, ``evaluation`` (1-based, feasible points),
@@ -407,11 +413,12 @@ def check_budget(strategy: Strategy, dim: int, budget: int) -> None:
 
 def run_search(problem: Problem, strategy: Strategy, budget: int,
                memory_limit_bytes: int | None = None,
-               log: Callable[[str], None] | None = None) -> History:
+               log: Callable[[str], None] | None = None, progress: bool = False) -> History:
     """Run one strategy for ``budget`` evaluations on ``problem``; returns its history.
 
     Refuses (:class:`SearchError`, before any compute) bad bounds, a strategy setting out of
     range, a budget below the strategy's minimum and a batch that would not fit in memory.
+    ``progress``: a bar of the evaluations done (tqdm, on stderr) while it runs.
     """
     check_problem(problem)
     check_budget(strategy, problem.dim, budget)
@@ -420,6 +427,26 @@ def run_search(problem: Problem, strategy: Strategy, budget: int,
     check_memory(problem, batch, memory_limit_bytes, surrogate=strategy.name == "optax",
                  key=key)
     hist = History(strategy.name, problem.names)
+    with contextlib.ExitStack() as stack:
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = stack.enter_context(tqdm(total=budget, unit="evaluation",
+                                           desc=strategy.name, smoothing=0.1))
+            hist.on_add = bar.update
+        _run_strategy(problem, strategy, budget, hist, batch)
+        hist.on_add = None
+    if log is not None:
+        b = hist.best()
+        log(f"{strategy.name}: {hist.evaluations} evaluations, {hist.infeasible} rejected, "
+            f"best objective {b['objective']:.4g} at "
+            + ", ".join(f"{k}={b[k]:.4g}" for k in problem.names))
+    return hist
+
+
+def _run_strategy(problem: Problem, strategy: Strategy, budget: int, hist: History,
+                  batch: int) -> None:
+    """The strategy's own loop: batches of ``batch`` points into ``hist`` within ``budget``."""
     if strategy.name == "optax":
         _optax(problem, strategy, budget, hist,
                _timed(make_surrogate_gradient(problem, batch), hist))
@@ -436,12 +463,6 @@ def run_search(problem: Problem, strategy: Strategy, budget: int,
             _evosax(problem, strategy, budget, evaluate, hist)
         else:
             _es_grad(problem, strategy, budget, evaluate, hist)
-    if log is not None:
-        b = hist.best()
-        log(f"{strategy.name}: {hist.evaluations} evaluations, {hist.infeasible} rejected, "
-            f"best objective {b['objective']:.4g} at "
-            + ", ".join(f"{k}={b[k]:.4g}" for k in problem.names))
-    return hist
 
 
 def _min_reason(strategy: Strategy, dim: int) -> str:

@@ -107,6 +107,8 @@ def test_ci_smoke_cli_outputs(tmp_path):
     assert any(cache.iterdir())  # the compiled chunk function, for the next run
     df = R.load(tmp_path)
     assert len(df) == 28 and df["nonfinite"].sum() == 0
+    # long enough to show escapes (the calibrated swarm needs 245-320 s), within the limits
+    assert df["success"].mean() > 0.5 and (df["max_speed"] <= 2.0 * (1 + 1e-3)).all()
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert len(summary["points"]) == 7 and summary["best"]
     assert (tmp_path / "heatmap.png").stat().st_size > 10_000

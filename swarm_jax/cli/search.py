@@ -64,6 +64,7 @@ def _json(v):
 
 def run(cfg: DictConfig, out_dir: Path) -> dict:
     from swarm_jax import scenarios as S
+    from swarm_jax.cli.terminal import stage
     from swarm_jax.search.objectives import pareto_front
     from swarm_jax.search.problem import check_memory, make_variant_evaluator, masked_objectives
     from swarm_jax.search.strategies import check_budget, run_search
@@ -110,7 +111,10 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
              for i, (_, r) in enumerate(top.iterrows())]
     cand.append(("base", base_x))
     xs = np.concatenate([x for _, x in cand])
-    m, ok = make_variant_evaluator(report, n_report)(xs)
+    with stage(log.info, f"the report: {len(xs)} points (best, front, base) on "
+                         f"{S.batch_size(report.scenarios)} scenarios (held-out, paper cases, "
+                         "training)"):
+        m, ok = make_variant_evaluator(report, n_report)(xs)
     rows, lo = [], 0
     for (set_name, _), size in zip(sets, sizes, strict=True):
         obj = masked_objectives({k: v[:, lo:lo + size] for k, v in m.items()}, ok,

@@ -53,8 +53,8 @@ hydra:
       model) in chunks of one compiled program, resumable, and write results.parquet (one row
       per variant), summary.json and heatmap.png into the run directory.
 
-        swarm-sweep                                 # the default study
-        swarm-sweep sweep=ci_smoke sim.n_steps=2000 hydra.run.dir=out/smoke
+        swarm-sweep                                 # the default study, about 30 s on 2 cores
+        swarm-sweep sweep=ci_smoke hydra.run.dir=out/smoke   # what CI runs
         swarm-sweep --multirun hydra/launcher=submitit_slurm sweep=c1_c2_escape \
             shard.count=8 'shard.index=range(8)'    # one job per shard
 

@@ -121,6 +121,7 @@ def smoke(work: Path) -> None:
         r = out["version", prog]
         check(r.stdout.startswith(f"{prog} (swarm_jax) {version}\n"), f"{prog} --version", r)
         r = out["help", prog]
+        check(len(r.stdout.splitlines()) < 60, f"{prog} --help is 60 lines or more", r)
         if prog in HYDRA_APPS:
             check(r.stdout.startswith(f"{prog}: ") and "== Config groups" in r.stdout
                   and "schema" not in r.stdout.split("== Config:")[0]

@@ -14,6 +14,12 @@ OUT=outputs/figures
 IMG=docs/img
 mkdir -p "$OUT" "$IMG"
 
+calibrated_figures() {  # the calibrated winner's Figs. 6-8 from docs/calibration/, redrawn
+    python docs/calibrated_figures.py docs/calibration "$OUT/calibration_figures"
+    cp "$OUT/calibration_figures/fig6_fig7_u_trap.png" "$IMG/calibrated_fig6_fig7_u_trap.png"
+    cp "$OUT/calibration_figures/fig8_wall.png" "$IMG/calibrated_fig8_wall.png"
+}
+
 sim() {  # sim NAME OVERRIDES...: one swarm-sim run into $OUT/NAME
     local name=$1; shift
     swarm-sim hydra.run.dir="$OUT/$name" "$@"
@@ -77,5 +83,9 @@ if [[ -d "$OUT/calibration" ]]; then
     cp "$OUT/calibration/fig6_fig7_u_trap.png" "$IMG/calibrated_fig6_fig7_u_trap.png"
     cp "$OUT/calibration/fig8_wall.png" "$IMG/calibrated_fig8_wall.png"
     python docs/stats.py "$OUT/calibration" --calibration   # the counts of docs/calibration.md
+else
+    # no calibration run here: the committed winner (docs/calibration/contenders.csv) rerun on
+    # both paper cases and drawn, as swarm-calibrate's last stage does (about a minute)
+    calibrated_figures
 fi
 echo "figures in $IMG, runs in $OUT"

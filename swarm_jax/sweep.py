@@ -813,8 +813,12 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
         fn, _, bat = _chunk_program(rd.model, sim, tuple(points), devices)
         idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
         t0 = time.perf_counter()
+        if bar is not None:  # the bar says why it stands still
+            bar.set_postfix_str(f"compiling reading {rd.name}")
         compiled = fn.lower(base, pts, study.scenarios.batch, idx0, idx0).compile()
         timing["compile_seconds"] += time.perf_counter() - t0
+        if bar is not None:
+            bar.set_postfix_str(f"reading {rd.name}")
         for rr, k in todo:
             if rr != r:
                 continue

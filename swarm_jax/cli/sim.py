@@ -69,13 +69,13 @@ def write_figures(out_dir: Path, scn, traj, params: dict, metrics: dict, title: 
     return paths
 
 
-def what_runs(cfg: DictConfig, built) -> str:
-    """The first line of ``swarm-sim``: the scene, the reading and limits, the steps, the
-    programs to compile."""
+def what_runs(cfg: DictConfig, built, scn) -> str:
+    """The first line of ``swarm-sim``: the scene (``scn``, the one scenario that runs), the
+    reading and limits, the steps, the programs to compile."""
     from swarm_jax.neighbours import mode
 
-    scn, sim = built.scenarios, built.sim
-    n, m = int(np.sum(scn.robot_mask[0])), int(np.sum(scn.obstacle_mask[0]))
+    sim = built.sim
+    n, m = int(np.sum(scn.robot_mask)), int(np.sum(scn.obstacle_mask))
     dt = float(built.params.sim.dt)
     path = mode(sim, np.shape(scn.robot_x)[-1], np.shape(scn.obstacle_x)[-1])
     programs = ("1 program to compile" if path == "dense" else
@@ -99,8 +99,8 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
     idx = cfg.scenario.index
     if not 0 <= idx < n:
         raise C.ConfigError(f"scenario.index must be in [0, {n}), got {idx}")
-    log.info(what_runs(cfg, built))
     scn = take(built.scenarios, idx)
+    log.info(what_runs(cfg, built, scn))
     log.info("compiling and running %d steps ...", built.sim.n_steps)
     t0 = time.perf_counter()
     with compile_clock() as clock:

@@ -776,7 +776,8 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
             f"{len(study.readings)} readings = {n_var * len(study.readings)} variants; "
             f"{report['infeasible']} infeasible points left out; shard "
             f"{execution.shard_index + 1}/{execution.shard_count}: {len(mine)} chunks, "
-            f"{len(mine) - len(todo)} already done, {n_dev} device(s)")
+            f"{len(mine) - len(todo)} already done, {n_dev} device(s); {study.sim.n_steps} "
+            f"steps each; {len({r for r, _ in todo})} program(s) to compile")
         _compute(study, out_dir, manifest, points, todo, C, C_pad, devices, execution.progress)
 
         _, missing = verify_shard(out_dir, manifest)
@@ -812,8 +813,12 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
         fn, _, bat = _chunk_program(rd.model, sim, tuple(points), devices)
         idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
         t0 = time.perf_counter()
+        if bar is not None:  # the bar says why it stands still
+            bar.set_postfix_str(f"compiling reading {rd.name}")
         compiled = fn.lower(base, pts, study.scenarios.batch, idx0, idx0).compile()
         timing["compile_seconds"] += time.perf_counter() - t0
+        if bar is not None:
+            bar.set_postfix_str(f"reading {rd.name}")
         for rr, k in todo:
             if rr != r:
                 continue

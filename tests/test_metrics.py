@@ -50,12 +50,13 @@ DT = 0.05
 SQUARE = np.array([-10 - 10j, 10 - 10j, 10 + 10j, -10 + 10j])  # four robots, side 20 = r0
 
 
-def _replay(centre_path: np.ndarray, scn, params, every: int = 10):
-    """Metrics of a swarm whose formation (``SQUARE``) follows ``centre_path`` (complex,
-    ``(T + 1,)`` positions one step of ``DT`` apart), velocities by finite differences (the
-    semi-implicit Euler update ``p' = p + v' dt``): the fast metrics every step, the slow ones
-    every ``every`` steps, as the rollout does."""
-    p = centre_path[:, None] + SQUARE[None]
+def _replay(centre_path: np.ndarray, scn, params, every: int = 10, shape=None):
+    """Metrics of a swarm whose formation (``SQUARE``, or ``shape``: ``(T + 1, 4)`` offsets
+    from the centre at each step) follows ``centre_path`` (complex, ``(T + 1,)`` positions one
+    step of ``DT`` apart), velocities by finite differences (the semi-implicit Euler update
+    ``p' = p + v' dt``): the fast metrics every step, the slow ones every ``every`` steps, as
+    the rollout does."""
+    p = centre_path[:, None] + (SQUARE[None] if shape is None else shape)
     v = np.concatenate([np.zeros((1, 4)), np.diff(p, axis=0) / DT])
     params = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), params)
     w = world(scn)
@@ -129,6 +130,11 @@ def test_clockwise_and_counter_clockwise_passes(ring):
         assert m["links_time"] == pytest.approx(0.5) and m["formed_time"] == pytest.approx(0.5)
         assert m["formation_error"] == pytest.approx(0.0, abs=1e-3)
         assert m["formation_error_max"] == pytest.approx(0.0, abs=1e-3)
+        # a square of side r0 < r_alpha from the first sample: never broken on the way
+        assert m["connectivity_after_formed"] == 1.0
+        # neither pass moves towards the figure's left (-x), and both end (115 s) before the
+        # motion direction's time (120 s): not sampled
+        assert np.isnan(m["first_leftward_time"]) and np.isnan(m["motion_direction"])
 
 
 def test_straight_ejection_is_flagged(ring):
@@ -277,8 +283,12 @@ def over_states():
 
 
 EXACT = ("reached", "success", "escaped", "time_to_target", "links_time", "formed_time",
-         "connectivity", "collisions", "stalled", "within_limits", "implausible", "nonfinite",
-         "passed_side", "first_turn_time", "first_turn_direction")
+         "connectivity", "connectivity_after_formed", "collisions", "stalled", "within_limits",
+         "implausible", "nonfinite", "passed_side", "first_turn_time", "first_turn_direction",
+         "first_leftward_time")
+CLOSE = ("formation_error", "formation_error_max", "shape_distortion", "swept_angle",
+         "path_length", "max_speed", "max_accel", "overspeed_time", "final_distance",
+         "motion_direction")
 WITHIN_RANGE = {"min_pair_distance": "gains.r_alpha", "min_obstacle_clearance": "gains.r_beta"}
 
 
@@ -289,9 +299,7 @@ def test_metrics_over_slots_equal_the_dense_ones_at_every_robot_count(over_state
     contact at distance 0), sums equal within float tolerance."""
     scn, params, dense, cells, overflow = over_states
     assert not overflow.any()
-    assert set(dense) == set(EXACT) | set(WITHIN_RANGE) | {
-        "formation_error", "formation_error_max", "shape_distortion", "swept_angle",
-        "path_length", "max_speed", "max_accel", "overspeed_time", "final_distance"}
+    assert set(dense) == set(EXACT) | set(WITHIN_RANGE) | set(CLOSE)
     for k in EXACT:
         assert np.array_equal(dense[k], cells[k], equal_nan=dense[k].dtype.kind == "f"), k
     for k, radius in WITHIN_RANGE.items():
@@ -303,8 +311,7 @@ def test_metrics_over_slots_equal_the_dense_ones_at_every_robot_count(over_state
         want = np.where(d <= limit, dense[k], np.inf)
         assert np.array_equal(cells[k][sure], want[sure]), k
         assert sure.mean() > 0.9, k
-    for k in ("formation_error", "formation_error_max", "shape_distortion", "swept_angle",
-              "path_length", "max_speed", "max_accel", "overspeed_time", "final_distance"):
+    for k in CLOSE:
         np.testing.assert_allclose(cells[k], dense[k], rtol=1e-5, atol=1e-4, equal_nan=True,
                                    err_msg=k)
     # the cases are there: contacts and none, links, swarms that reach the target and escape
@@ -329,6 +336,69 @@ def test_a_swarm_without_robots_reaches_nothing(over_states):
         assert not m["reached"][0] and not m["success"][0] and m["escaped"][0] == 0.0
         assert not m["stalled"][0] and m["connectivity"][0] == 0.0
         for k in ("time_to_target", "formed_time", "links_time", "final_distance",
-                  "formation_error"):
+                  "formation_error", "connectivity_after_formed"):
             assert np.isnan(m[k][0]), k
         assert m["collisions"][0] == 0 and m["min_pair_distance"][0] == np.inf
+
+
+def _polyline(points, speed: float = 3.0) -> np.ndarray:
+    """Centre path through ``points`` (complex) at ``speed``, one step of ``DT`` apart, each
+    segment a whole number of steps (so every corner is a step)."""
+    pieces = [np.array([points[0]])]
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        n = int(round(abs(b - a) / speed / DT))
+        pieces.append(a + (b - a) * np.arange(1, n + 1) / n)
+    return np.concatenate(pieces)
+
+
+def test_left_of_the_figure_and_left_turn_are_two_readings(ring):
+    """Fig. 8 in miniature: east, a right turn to the south at 30 s, then west (the figure's
+    left, -x) from 50 s. The heading turns clockwise first (``first_turn_direction = -1``, the
+    first reading of 'towards the left'), and the motion points to the figure's left from the
+    first sample after 50 s (the second reading)."""
+    path = _polyline([-150, -60, -60 - 60j, -120 - 60j, -120 - 120j, 150 - 120j, 150])
+    params = replace_flat(PARAMS, **{"metric.direction_time": 60.0})
+    m = _replay(path, ring, params)
+    assert m["first_turn_direction"] == -1.0  # south off the eastward way: a right turn
+    assert m["first_turn_time"] == pytest.approx(30.5)  # the first sample after the corner
+    assert m["first_leftward_time"] == pytest.approx(50.5)
+    assert abs(m["motion_direction"]) == pytest.approx(180.0, abs=1e-3)  # due west at 60 s
+    # east, then 150 degrees (30 off -x) from the corner at 16.65 s, then back east
+    diag = _polyline([-150, -100, -100 + 60 * np.exp(1j * np.deg2rad(150)), 150])
+    d = _replay(diag, ring, replace_flat(PARAMS, **{"metric.direction_time": 20.0}))
+    assert d["motion_direction"] == pytest.approx(150.0, abs=1e-3)
+    assert d["first_leftward_time"] == pytest.approx(17.0)  # the first sample after it
+    narrow = _replay(diag, ring, replace_flat(PARAMS, **{"metric.left_cone": 25.0}))
+    assert np.isnan(narrow["first_leftward_time"])  # 30 degrees off -x: outside a 25 cone
+
+
+def test_connectivity_after_formation(ring):
+    """A square of side 30 (> r_alpha = 25: no link) closes to side 20 at 10 s (formed), one
+    robot is pulled out of it from 40 s to 50 s, and again after the target is reached: the
+    connectivity after formation counts the samples from formation to reaching only, against
+    a plain reference (graph search on the sampled positions)."""
+    path = np.concatenate([_polyline([-150, 150]), np.full(400, 150 + 0j)])  # 100 s + 20 s
+    steps = np.arange(len(path))
+    shape = np.where((steps < 200)[:, None], 1.5 * SQUARE, SQUARE)
+    out = ((steps >= 800) & (steps < 1000)) | (steps >= 2100)
+    shape = shape + np.where(out[:, None], np.array([-20 - 20j, 0, 0, 0]), 0)
+    params = replace_flat(PARAMS, **{"metric.direction_time": 110.0})
+    m = _replay(path, ring, params, shape=shape)
+    # the reference, sample by sample (every 10 steps from step 10)
+    p = path[:, None] + shape
+    at = steps[10::10]
+    d = np.abs(p[at, :, None] - p[at, None, :])
+    connected = np.array([_connected_bfs((di <= 25.0) & ~np.eye(4, dtype=bool),
+                                         np.ones(4, bool)) for di in d])
+    reached = np.all(np.abs(p[at] - 150) <= 25.0, axis=1)
+    i_formed, i_reach = np.argmax(connected), np.argmax(reached)
+    want = connected[i_formed:i_reach + 1].mean()
+    assert m["formed_time"] == pytest.approx(10.0) and m["time_to_target"] == pytest.approx(96.0)
+    assert (i_formed, i_reach) == (19, 191)  # samples at 10.0 s and 96.0 s
+    assert m["connectivity_after_formed"] == pytest.approx(want, rel=1e-6)
+    assert want == pytest.approx(153 / 173)  # 20 samples broken of the 173 on the way
+    assert m["connectivity"] == pytest.approx(connected.mean(), rel=1e-6)  # the whole run
+    assert m["connectivity"] == pytest.approx(170 / 240)  # broken after reaching too
+    assert np.isnan(m["motion_direction"])  # at rest on the target at 110 s
+    never = _replay(path, ring, params, shape=np.broadcast_to(1.5 * SQUARE, shape.shape))
+    assert np.isnan(never["formed_time"]) and np.isnan(never["connectivity_after_formed"])

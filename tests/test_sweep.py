@@ -107,6 +107,8 @@ def test_ci_smoke_cli_outputs(tmp_path):
     assert any(cache.iterdir())  # the compiled chunk function, for the next run
     df = R.load(tmp_path)
     assert len(df) == 28 and df["nonfinite"].sum() == 0
+    # long enough to show escapes (the calibrated swarm needs 245-320 s), within the limits
+    assert df["success"].mean() > 0.5 and (df["max_speed"] <= 2.0 * (1 + 1e-3)).all()
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert len(summary["points"]) == 7 and summary["best"]
     assert (tmp_path / "heatmap.png").stat().st_size > 10_000
@@ -114,8 +116,11 @@ def test_ci_smoke_cli_outputs(tmp_path):
     assert manifest["complete"] and manifest["environment"]["jax"] == jax.__version__
     assert manifest["points"]["infeasible"] == 2
     assert "best points" in r.stdout
-    grid = R.load_grid(tmp_path, "escape_rate")
-    assert grid.dims == ("gains.c1", "gains.c2") and grid.shape == (3, 3)
+    grid = R.load_grid(tmp_path, "escape_rate")  # the paper case and the random U-traps
+    assert grid.dims == ("scenario.name", "gains.c1", "gains.c2") and grid.shape == (2, 3, 3)
+    pooled = R.load_grid(tmp_path, "escape_rate", pool_scenarios=True)
+    assert pooled.dims == ("gains.c1", "gains.c2") and pooled.attrs["scenarios"] == (
+        "paper_u_trap[1] + u_trap[3]")
 
 
 @pytest.mark.parametrize("override, message", [

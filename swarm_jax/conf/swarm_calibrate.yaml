@@ -8,6 +8,7 @@ defaults:
   - _self_
   - sweep: calibration
   - override hydra/help: swarm_jax
+  - override hydra/job_logging: swarm_jax   # no third-party INFO on the terminal
 
 sim:
   dt: 0.05
@@ -37,6 +38,9 @@ calibration:
   refine_rounds: 1     # then a finer grid round the best point, for the best readings; more
                        # rounds (e.g. 3) go on while the best lies on the edge of the grid
   refine_readings: 3
+  left: turn           # the reading of Fig. 8's "towards the left" that scores: turn (the
+                       # heading turns counter-clockwise) | figure (moving to the figure's -x);
+                       # both are computed and reported (docs/calibration.md)
 
 hydra:
   run:
@@ -52,8 +56,10 @@ hydra:
       on both paper cases, from their printed starts and perturbed ones), ranks every
       combination against what the paper reports, refines the grid round the best, reruns the
       winner with other steps, RK4, float64 and fresh perturbed starts, and draws its Figs. 6-8.
+      Resumable: the same command into the same hydra.run.dir computes only what is missing.
 
         swarm-calibrate                                  # about an hour on a 2-core CPU
         swarm-calibrate hydra.run.dir=outputs/calibration calibration.refine_rounds=0
+        swarm-calibrate sweep=calibration_formation calibration.refine_rounds=0   # minutes
 
       Resumable: the same command into the same hydra.run.dir computes only what is missing.

@@ -9,12 +9,14 @@ defaults:
   - search: sobol         # grid | random | sobol | es | evosax | optax | es_grad
   - search_study: u_trap_c1c2
   - override hydra/help: swarm_jax
+  - override hydra/job_logging: swarm_jax   # no third-party INFO on the terminal
   - _self_
 
 budget: 128               # evaluations: one point run over every training scenario
 memory_limit_gb: null     # null: a quarter of the physical memory
 front_top: 5              # Pareto points (best objective first) also run on the held-out set
 plots: true
+progress: true            # a bar of the evaluations done
 
 hydra:
   run:

@@ -61,7 +61,10 @@ def design_space(source) -> Space:
     for d in candidates:
         if (d / "manifest.json").is_file():
             manifest = json.loads((d / "manifest.json").read_text())
-            return space_of(manifest["definition"]["sweep"]["space"])
+            try:  # its constraints are parsed, never run (swarm_jax.expressions)
+                return space_of(manifest["definition"]["sweep"]["space"])
+            except SwarmJaxError as e:
+                raise DesignError(f"{d / 'manifest.json'}: {e}") from None
     raise DesignError(f"{source}: no manifest.json of a study there; give the study's Space "
                       f"(swarm_jax.config.space_of) instead")
 

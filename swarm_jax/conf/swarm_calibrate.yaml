@@ -59,7 +59,4 @@ hydra:
       Resumable: the same command into the same hydra.run.dir computes only what is missing.
 
         swarm-calibrate                                  # about an hour on a 2-core CPU
-        swarm-calibrate hydra.run.dir=outputs/calibration calibration.refine_rounds=0
         swarm-calibrate sweep=calibration_formation calibration.refine_rounds=0   # minutes
-
-      Resumable: the same command into the same hydra.run.dir computes only what is missing.

@@ -101,13 +101,13 @@ def _item(node: Any, plain: Any) -> Any:
             if k in keep or not (v == defaults.get(k, object()) or v in ({}, []))}
 
 
-#: A list of more items than this shows their names only (``--cfg job -p KEY``: in full).
+#: A list of more items than this shows the first names only (``--cfg job -p KEY``: in full).
 MAX_ITEMS = 6
 
 
 def _pairs(node: DictConfig, plain: dict, prefix: str = "", path: str = "") -> list[str]:
     """``key=value`` for every leaf of a dict node, nested dicts as dotted keys, lists of
-    dicts as lists of what each item sets (of their names, for a long list). ``path``: the
+    dicts as lists of what each item sets (of the first names, for a long list). ``path``: the
     node's own dotted key, for the hint of a long list."""
     out = []
     for k, v in plain.items():
@@ -118,7 +118,8 @@ def _pairs(node: DictConfig, plain: dict, prefix: str = "", path: str = "") -> l
                 isinstance(x, dict) for x in v):
             if len(v) > MAX_ITEMS and all(isinstance(x, dict) and "name" in x for x in v):
                 key = ".".join(p for p in (path, f"{prefix}{k}") if p)
-                out += [f"{prefix}{k}=[" + ", ".join(str(x["name"]) for x in v) + "]",
+                names = [str(x["name"]) for x in v[:MAX_ITEMS]]
+                out += [f"{prefix}{k}=[" + ", ".join(names) + ", ...]",
                         f"({len(v)} items, in full: --cfg job -p {key})"]
                 continue
             # one item a piece, so that each starts a line of its own when they wrap

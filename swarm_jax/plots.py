@@ -105,10 +105,13 @@ def _legend_below(ax, ncol: int = 4):
 
 
 def plot_trajectory(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: float,
-                    title: str = "", n_snapshots: int = 5, ax=None, metrics: dict | None = None):
+                    title: str = "", n_snapshots: int = 5, ax=None, metrics: dict | None = None,
+                    rotation: bool = True):
     """Obstacles with their sensing circles, the target, every robot's path, and formation
     snapshots with their links (Fig. 6/8). Coordinates in the paper's length unit; the
-    legend sits below the map; a stalled, implausible or diverged run says so in the title."""
+    legend sits below the map; a stalled, implausible or diverged run says so in the title.
+    ``rotation``: the run's ``model.rotation`` (the legend names the sense of the rotational
+    field only where the run had one)."""
     own = ax is None
     if own:
         fig, ax = plt.subplots(figsize=(8, 7.5), dpi=150)
@@ -120,7 +123,7 @@ def plot_trajectory(scn: Scenario, traj: Trajectory, r_beta: float, r_alpha: flo
         ax.add_patch(plt.Circle((x, y), r_beta, color="0.6", fill=False, ls=":", lw=0.7))
     ax.scatter(ox, oy, s=60, c="k", marker="s", label="obstacle", zorder=3)
     if len(rot):
-        sense = "clockwise" if rot.mean() > 0 else "counter-clockwise"
+        sense = ("clockwise" if rot.mean() > 0 else "counter-clockwise") if rotation else "no"
         ax.plot([], [], ls=":", c="0.6", label=f"sensing range $r^\\beta$ ({sense} rotation)")
     tx = float(scn.target_x) + float(scn.target_vx) * t
     ty = float(scn.target_y) + float(scn.target_vy) * t
@@ -200,7 +203,7 @@ def plot_paper_comparison(scn: Scenario, traj: Trajectory, params, model, metric
                                gridspec_kw={"width_ratios": [1.15, 1]})
     limits = ", ".join(f"{k} = {float(getattr(sp, k)):g}" for k in ("v_max", "u_max"))
     plot_trajectory(scn, traj, float(g.r_beta), float(g.r_alpha), ax=a, metrics=metrics,
-                    title=f"{title}: {model.departures()}\n{limits}, "
+                    rotation=bool(model.rotation), title=f"{title}: {model.departures()}\n{limits}, "
                           f"r_alpha = {float(g.r_alpha):g}")
     plot_distances(scn, traj, float(g.r0), float(g.r_alpha), ax=b,
                    title="distances between robots (cf. Fig. 7)")

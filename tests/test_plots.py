@@ -82,6 +82,14 @@ def test_the_legend_is_below_the_map_off_the_paths():
     assert legend.y1 < ax.get_window_extent().y0
 
 
+@pytest.mark.parametrize("rotation, sense", [(True, "clockwise"), (False, "no")])
+def test_the_legend_names_a_rotation_only_where_the_run_had_one(rotation, sense):
+    scn, traj = _run()  # the paper's U-trap: clockwise rotation directions
+    ax = plots.plot_trajectory(scn, traj, 30.0, 20.2, rotation=rotation).axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert f"sensing range $r^\\beta$ ({sense} rotation)" in labels, labels
+
+
 def test_the_interpretation_table_is_not_red_green():
     df = pd.DataFrame({"reading": ["a", "a", "b", "b"], "scenario.name": ["u", "w", "u", "w"],
                        "success": [True, False, True, True]})

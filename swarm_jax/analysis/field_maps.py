@@ -129,7 +129,7 @@ def plot_fig3(g: Gains | None = None, n: int = 81):
     X, Y = square_grid(2.2 * float(g.r_tau), n)
     plot_field(a, X, Y, *attractive_field(X, Y, (0, 0), g), cmap="viridis",
                label="$|F_i^t|$, eq. (10)")
-    a.scatter([0], [0], marker="*", s=300, c="tab:red", edgecolors="k", zorder=5,
+    a.scatter([0], [0], marker="*", s=300, c=P.TARGET_COLOUR, edgecolors="k", zorder=5,
               label="target $p_t$")
     _circle(a, (0, 0), float(g.r_tau), f"$r^\\tau$ = {float(g.r_tau):g}: linear inside, "
             "constant outside")

@@ -105,7 +105,7 @@ def plot_paper_case(runs: Mapping[tuple[str, str], PaperRun], case: str,
         run = runs[(case, name)]
         P.plot_trajectory(run.scenario, run.trajectory, float(g.r_beta), float(g.r_alpha),
                           title=f"{name}: {_reading_tag(run.model)}", ax=grid[0, j],
-                          metrics=run.metrics)
+                          metrics=run.metrics, rotation=bool(run.model.rotation))
         P.plot_distances(run.scenario, run.trajectory, float(g.r0), float(g.r_alpha),
                          ax=grid[1, j], title=f"{name}: distances between robots (cf. Fig. 7)")
     _frame_scenes(grid[0], [runs[(case, n)] for n in names])

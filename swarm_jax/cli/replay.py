@@ -79,8 +79,10 @@ def replay_run(path: Path, out_dir: Path | None, animate: bool, snapshots: int |
             raise ReplayError(f"{src}: its config's snapshots must be an integer >= 0, got "
                               f"{snapshots!r}")
     metrics = {k: float(v) for k, v in store.metrics_of(ds).items()}
+    model = store.model_of(ds)
     return write_figures(out_dir or src.parent, store.scenario_of(ds), store.trajectory_of(ds),
-                         params, metrics, ds.attrs.get("title", ""), snapshots, animate)
+                         params, metrics, ds.attrs.get("title", ""), snapshots, animate,
+                         rotation=True if model is None else bool(model.rotation))
 
 
 # ------------------------------------------------------------------------------------------
@@ -300,7 +302,7 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
             if figures:
                 paths += write_figures(vdir, scn, tj, params,
                                        {f: float(v) for f, v in m.items()}, title, snapshots,
-                                       animate)
+                                       animate, rotation=bool(rd.model.rotation))
             out.append({"reading": rd.name, "variant": k, "dir": vdir, "paths": paths,
                         "metrics": m, "differs": differs})
     return out

@@ -30,7 +30,7 @@ register_search_configs()  # conf/search_trial.yaml: the trial mode of docs/sear
 
 
 def write_figures(out_dir: Path, scn, traj, params: dict, metrics: dict, title: str,
-                  snapshots: int = 5, animate: bool = False) -> list[Path]:
+                  snapshots: int = 5, animate: bool = False, rotation: bool = True) -> list[Path]:
     """``trajectory.png`` and ``distances.png`` (and ``animation.gif`` when ``animate``) of one
     run into ``out_dir``; what ``swarm-sim`` draws and ``swarm-replay`` redraws.
 
@@ -42,7 +42,8 @@ def write_figures(out_dir: Path, scn, traj, params: dict, metrics: dict, title: 
 
     ``scn``, ``traj``: one scenario and its trajectory (no batch axis); ``params``: flat
     parameters (``gains.r_beta``, ``gains.r_alpha``, ``gains.r0`` are read); ``metrics``:
-    ``{name: float}``. Returns the paths written."""
+    ``{name: float}``; ``rotation``: the run's ``model.rotation`` (for the legend). Returns
+    the paths written."""
     from swarm_jax import plots
     from swarm_jax.neighbours import mode
     from swarm_jax.params import SimOptions
@@ -58,7 +59,7 @@ def write_figures(out_dir: Path, scn, traj, params: dict, metrics: dict, title: 
         return paths
     paths = [out_dir / "trajectory.png", out_dir / "distances.png"]
     fig = plots.plot_trajectory(scn, traj, r_beta, r_alpha, title=title,
-                                n_snapshots=snapshots, metrics=metrics)
+                                n_snapshots=snapshots, metrics=metrics, rotation=rotation)
     fig.savefig(paths[0], bbox_inches="tight")
     plots.plt.close(fig)
     fig = plots.plot_distances(scn, traj, r0, r_alpha, title=f"Distances between robots: {title}")
@@ -149,7 +150,7 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
         mfloat = {k: float(np.asarray(v)) for k, v in vars(metrics).items()}
         log.info("drawing the figures%s ...", " and the animation" if cfg.animate else "")
         paths = write_figures(out_dir, scn, traj, flat_params(built.params), mfloat, title,
-                              cfg.snapshots, cfg.animate)
+                              cfg.snapshots, cfg.animate, rotation=bool(built.model.rotation))
         log.info("wrote %s, %s in %.1f s", store.TRAJECTORY, ", ".join(p.name for p in paths),
                  time.perf_counter() - t0)
     return record

@@ -253,37 +253,62 @@ def jit(fn: Callable, **kwargs) -> Callable:
 
 
 @cache
-def _simulate_fn() -> Callable:
+def _simulate_fn(top_level: bool = True) -> Callable:
+    """The jitted rollout behind :func:`simulate`: with :data:`COMPILER_OPTIONS` when it is the
+    top-level program (``top_level``), a plain ``jax.jit`` inside another transformation (JAX
+    takes compiler options on the outermost jit only; there the caller's jit decides them)."""
     def run(params, scn, model, sim, batching):
         return make_rollout(model, sim, batching, report_overflow=sim.neighbours == "cells")(
             params, scn)
 
-    return jit(run, static_argnames=("model", "sim", "batching"))
+    names = ("model", "sim", "batching")
+    return jit(run, static_argnames=names) if top_level else jax.jit(run, static_argnames=names)
 
 
 def _concrete(tree) -> bool:
     return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(tree))
 
 
+def _top_level(tree) -> bool:
+    """Is this call outside every JAX transformation (no traced input, no trace under way)?
+    The trace state also catches a ``jax.jit`` of a closure whose inputs are all concrete."""
+    from jax._src import core  # trace_state_clean is not exported by jax.core
+
+    clean = getattr(core, "trace_state_clean", lambda: True)
+    return _concrete(tree) and clean()
+
+
 def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
              sim: SimOptions | None = None, batching: str = "minor_axis"):
     """Jitted rollout of one scenario or a batch: ``(Metrics, Trajectory | None)``.
 
+    ``params`` leaves scalars or of the batch shape ``B``; ``scn`` leaves ``(*B, n)``
+    (``(n,)``: one scenario, broadcast against batched params); every metric ``(*B)``, the
+    trajectory (``sim.record_every > 0``) ``t (*B, T)`` and ``px, py, vx, vy (*B, T, n)``.
     ``model`` defaults to :data:`swarm_jax.params.DEFAULT_MODEL`, the reading ``swarm-sim`` runs;
-    ``sim`` to :class:`~swarm_jax.params.SimOptions` ``()`` (8000 steps, semi-implicit Euler).
+    ``sim`` to :class:`~swarm_jax.params.SimOptions` ``()`` (12 000 steps of 0.05 s,
+    semi-implicit Euler).
     Concrete parameters and scenarios are validated first, in the scenario's dtype
     (:func:`swarm_jax.params.validate_params`, :func:`swarm_jax.scenarios.validate_scenario`);
     under ``jax.jit`` or ``jax.vmap`` (traced inputs) validation is left to the caller.
+
+    Transformations: ``jax.jit``, ``jax.vmap`` and ``jax.grad`` apply. Called at the top level,
+    the program is compiled with :data:`COMPILER_OPTIONS`; inside a transformation it is a
+    plain nested ``jax.jit`` and the outer program's options apply (JAX takes them on the
+    outermost jit only): ``swarm_jax.rollout.jit(simulate, static_argnames=...)`` gives a
+    jitted ``simulate`` with this project's options, the same bits as ``simulate``.
 
     ``sim.neighbours`` is decided here (``auto``: by the scenario's size) and the neighbour
     lists are sized from the scenario (:func:`swarm_jax.neighbours.resolve`). A variant whose
     lists overflow is rerun, alone, with the overflowing capacities doubled until it fits; its
     results are then the bits a run with those capacities from the start would give (the
     capacities change no number while nothing overflows), so no result is ever truncated.
+    Inside a transformation the neighbour path cannot rerun, so ``auto`` runs dense there.
     """
     model = DEFAULT_MODEL if model is None else model
     sim = SimOptions() if sim is None else sim
-    concrete = _concrete((params, scn))
+    top = _top_level((params, scn))
+    concrete = top
     if _concrete(scn):
         validate_scenario(scn)
     if _concrete(params):
@@ -294,11 +319,11 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     elif sim.neighbours == "auto":
         sim = dataclasses.replace(sim, neighbours="dense")
     if sim.neighbours == "dense":
-        return _simulate_fn()(params, scn, model, sim, batching)
+        return _simulate_fn(top)(params, scn, model, sim, batching)
     if not concrete:
-        raise ValueError("sim.neighbours='cells' under jax.jit or jax.vmap: the neighbour "
-                         "lists are sized and their overflows rerun from concrete inputs; "
-                         "call simulate outside the transformation, or use "
+        raise ValueError("sim.neighbours='cells' under jax.jit, jax.vmap or jax.grad: the "
+                         "neighbour lists are sized and their overflows rerun from concrete "
+                         "inputs; call simulate outside the transformation, or use "
                          "make_rollout(..., report_overflow=True)")
     N.check_params(params)
     metrics, traj, overflow = _simulate_fn()(params, scn, model, sim, batching)

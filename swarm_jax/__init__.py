@@ -9,6 +9,8 @@ Layers, from the bottom: the force laws (:mod:`swarm_jax.fields`), the control l
 :func:`make_rollout`), and the sweep engine (:mod:`swarm_jax.sweep`).
 """
 
+from swarm_jax.controller import PAPER as PAPER_CONTROLLER
+from swarm_jax.controller import Controller
 from swarm_jax.metrics import METRIC_NAMES, Metrics
 from swarm_jax.params import (
     DEFAULT_MODEL,
@@ -41,15 +43,15 @@ from swarm_jax.scenarios import (
     stack,
     take,
 )
-from swarm_jax.swarm import State, init, make_step, step
+from swarm_jax.swarm import State, init, make_step, make_swarm, step
 
 __version__ = "0.2.0"
 
 __all__ = [
-    "DEFAULT_MODEL", "ESCAPE_UNLIMITED", "FAMILIES", "LANES", "LIMITS", "METRIC_NAMES",
-    "PAPER_CALIBRATED", "PAPER_CASES", "PAPER_LITERAL", "Gains", "Limits", "MetricParams",
-    "Metrics", "ModelOptions", "Params", "Scenario", "ScenarioSpec", "SimOptions", "SimParams",
-    "State", "Trajectory", "from_points", "init", "limits_name", "make_batch", "make_rollout",
-    "make_scenario", "make_step", "pad", "paper_u_trap", "paper_wall", "simulate", "stack", "step",
-    "take", "validate_params",
+    "Controller", "DEFAULT_MODEL", "ESCAPE_UNLIMITED", "FAMILIES", "Gains", "LANES", "LIMITS",
+    "Limits", "METRIC_NAMES", "MetricParams", "Metrics", "ModelOptions", "PAPER_CALIBRATED",
+    "PAPER_CASES", "PAPER_CONTROLLER", "PAPER_LITERAL", "Params", "Scenario", "ScenarioSpec",
+    "SimOptions", "SimParams", "State", "Trajectory", "from_points", "init", "limits_name",
+    "make_batch", "make_rollout", "make_scenario", "make_step", "make_swarm", "pad",
+    "paper_u_trap", "paper_wall", "simulate", "stack", "step", "take", "validate_params",
 ]

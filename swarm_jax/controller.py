@@ -195,3 +195,49 @@ def control_input(k: Kinematics, w: World, g: Gains, opts: ModelOptions,
     fl = link_term(k, w, g, F.link_kd(g, opts), robots)
     return lax.complex(jnp.where(w.rmask, tx + fo.real + fl.real, 0.0),
                        jnp.where(w.rmask, ty + fo.imag + fl.imag, 0.0))
+
+
+# --------------------------------------------------------------------------------------------
+# The control law as an argument of the step: the paper's law of eq. (8) or the user's own.
+
+
+class Controller(NamedTuple):
+    """A control law for the step, the rollout and :func:`swarm_jax.simulate`.
+
+    ``law(k, w, params, own, model) -> u``: ``k`` the swarm's :class:`Kinematics` ``(n, *B)``,
+    ``w`` the sensed :class:`World` at the step's time (robots-first, obstacles ``(m, *B)``),
+    ``params`` the :class:`~swarm_jax.params.Params` (leaves scalars or ``(*B)``), ``own`` the
+    law's own params pytree (passed as given, shared by the batch: ``jax.vmap`` over it for a
+    batch of them), ``model`` the static reading; returns the control input, complex ``(n, *B)``
+    (0 for padded robots: ``w.rmask``). Pure and traceable; the actuator limits, the
+    integrators and every metric apply to its ``u`` as to the paper's.
+
+    ``neighbour_lists``: the law also takes ``obstacles=`` and ``robots=`` slots
+    (:class:`Slots`) on the neighbour path; a law without them sees the whole world there too.
+    ``name`` is recorded beside results. Hashable (a static argument): define ``law`` once, at
+    module level, so that a second ``Controller`` of it reuses the compiled program.
+    """
+
+    name: str
+    law: Callable
+    neighbour_lists: bool = False
+
+
+def paper_law(k: Kinematics, w: World, params, own, opts: ModelOptions,
+              obstacles: Slots | None = None, robots: Slots | None = None) -> jax.Array:
+    """The paper's law, eq. (8) (:func:`control_input`), with the gains of ``params``; ``own``
+    unused. Complex ``(n, *B)``."""
+    return control_input(k, w, params.gains, opts, obstacles, robots)
+
+
+#: The paper's control law, the default of every step, rollout and sweep.
+PAPER = Controller("paper", paper_law, neighbour_lists=True)
+
+
+def apply(controller: Controller, k: Kinematics, w: World, params, own, opts: ModelOptions,
+          obstacles: Slots | None = None, robots: Slots | None = None) -> jax.Array:
+    """``u`` of ``controller`` (complex ``(n, *B)``), with the neighbour slots where it takes
+    them."""
+    if controller.neighbour_lists and (obstacles is not None or robots is not None):
+        return controller.law(k, w, params, own, opts, obstacles=obstacles, robots=robots)
+    return controller.law(k, w, params, own, opts)

@@ -171,7 +171,9 @@ LinkKdSign = Literal["force", "potential"]
 @dataclass(frozen=True)
 class ModelOptions:
     """Which reading of each ambiguous equation the simulator uses (reading numbers of
-    docs/readings.md in brackets).
+    docs/readings.md in brackets). ``ModelOptions()`` is the project's default reading,
+    :data:`PAPER_CALIBRATED` (the one ``simulate`` and every CLI run); :data:`PAPER_LITERAL`
+    is every equation as printed.
 
     * ``obstacle_sum`` [2]: eq. (11) sums obstacle forces over **all** robots k (``"sum"``, literal;
       every robot gets the same term), or their ``"mean"``, or robot i's ``"own"`` forces only.
@@ -188,12 +190,12 @@ class ModelOptions:
       potential (23) (``"potential"``).
     """
 
-    obstacle_sum: ObstacleSum = "sum"
+    obstacle_sum: ObstacleSum = "mean"  # calibrated; "sum" as printed
     obstacle_damping_sign: int = 1
     rotation: bool = True
     rotation_gain_force: RotationGainForce = "per_obstacle"
     rotation_gain_norm: RotationGainNorm = "vector_sum"
-    link_kd: LinkKd = "eq25_printed"
+    link_kd: LinkKd = "zero_at_r0"  # calibrated; "eq25_printed" as printed
     link_kd_sign: LinkKdSign = "force"
 
     def __post_init__(self):
@@ -220,12 +222,13 @@ class ModelOptions:
 
 
 #: The most literal reading of every equation (docs/readings.md): what the text prints.
-PAPER_LITERAL = ModelOptions()
+PAPER_LITERAL = ModelOptions(obstacle_sum="sum", link_kd="eq25_printed")
 
 #: The reading the calibration to the paper's figures chose (``swarm-calibrate``,
 #: docs/calibration.md), run under ``LIMITS["paper"]``: the project's default.
 #: It departs from the literal text in two places: the obstacle term of eq. (11) is the mean over
 #: the robots, not their sum (reading 2), and k_d puts the link zero at r0 (reading 7).
+#: ``ModelOptions()`` is this reading.
 PAPER_CALIBRATED = ModelOptions(
     obstacle_sum="mean",
     link_kd="zero_at_r0",
@@ -244,8 +247,10 @@ ESCAPE_UNLIMITED = ModelOptions(
     link_kd="zero_at_r0",
 )
 
-#: The default of ``simulate``, ``swarm-sim``, ``swarm-sweep`` and ``swarm-search``.
+#: The default of ``ModelOptions()``, ``simulate``, ``swarm-sim``, ``swarm-sweep`` and
+#: ``swarm-search``.
 DEFAULT_MODEL = PAPER_CALIBRATED
+assert DEFAULT_MODEL == ModelOptions(), "one default everywhere"
 
 Integrator = Literal["semi_implicit_euler", "rk4"]
 Neighbours = Literal["dense", "cells", "auto"]

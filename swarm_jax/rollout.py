@@ -36,7 +36,7 @@ from jax import lax
 
 from swarm_jax import metrics as M
 from swarm_jax import neighbours as N
-from swarm_jax.controller import Kinematics, World
+from swarm_jax.controller import PAPER, Controller, Kinematics, World
 from swarm_jax.params import DEFAULT_MODEL, ModelOptions, Params, SimOptions, as_arrays
 from swarm_jax.params import validate_params as _validate
 from swarm_jax.scenarios import Scenario, validate_scenario
@@ -107,10 +107,12 @@ class _NearStep(NearStep):
 
 def make_rollout(model: ModelOptions, sim: SimOptions,
                  batching: Literal["minor_axis", "vmap"] = "minor_axis",
-                 report_overflow: bool = False) -> Callable:
-    """Factory of the pure rollout function for the given static options.
+                 report_overflow: bool = False, controller: Controller = PAPER) -> Callable:
+    """Factory of the pure rollout function for the given static options and control law
+    (:class:`swarm_jax.controller.Controller`, default the paper's).
 
-    ``rollout(params, scenario) -> (Metrics, Trajectory | None)``, or with
+    ``rollout(params, scenario, own=None) -> (Metrics, Trajectory | None)`` (``own``: the
+    controller's own params pytree, shared by the batch), or with
     ``report_overflow`` ``(Metrics, Trajectory | None, overflow)``: ``overflow`` ``(*B)`` int32,
     the bits of :data:`swarm_jax.neighbours.OVERFLOW` of every variant whose neighbour lists
     outgrew ``sim.capacities`` (always 0 on the dense path). Those variants' results are not to
@@ -123,10 +125,10 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
     """
     if batching not in ("minor_axis", "vmap"):
         raise ValueError(f"batching must be 'minor_axis' or 'vmap', got {batching!r}")
-    step_fn = advance(model, sim.integrator)
+    step_fn = advance(model, sim.integrator, controller)
     every = sim.metric_every
 
-    def lanes(p: Params, scn: Scenario):
+    def lanes(p: Params, scn: Scenario, own):
         """The rollout on scenario leaves ``(*B, n)`` and params leaves ``(*B)``, any ``B``."""
         dtype = scn.robot_x.dtype
         p0 = lax.complex(minor(scn.robot_x), minor(scn.robot_y))
@@ -142,7 +144,7 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
                 raise ValueError("the neighbour path can outgrow its capacities: build the "
                                  "rollout with make_rollout(..., report_overflow=True) and "
                                  "rerun the flagged variants (swarm_jax.simulate does)")
-            near_step = _NearStep(model, sim, p, w0)
+            near_step = _NearStep(model, sim, p, w0, controller, own)
 
         def step(carry, i):
             # The fast metrics read only the carry: the state k, the state before it, and the
@@ -155,7 +157,7 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
             t = i.astype(dtype) * p.sim.dt
             if near_step is None:
                 pending = M.sample_step(prev, k, world_at(w0, t))
-                return (step_fn(k, i, p, w0), k, ms, pending, None), None
+                return (step_fn(k, i, p, w0, own), k, ms, pending, None), None
             # the lists are made complete for k first: the sample and the step both read them
             near = near_step.refresh(near, k, t)
             pending = near_step.sample(prev, k, world_at(w0, t), near, t)
@@ -209,7 +211,7 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
         overflow = jnp.zeros(k0.p.shape[1:], jnp.int32) if near is None else near.overflow
         return metrics, traj, overflow
 
-    def rollout(params: Params, scn: Scenario):
+    def rollout(params: Params, scn: Scenario, own=None):
         batch = batch_shape(params, scn)
         dtype = scn.robot_x.dtype
         scn_nd = scn.robot_x.ndim - 1  # the scenario's own batch rank
@@ -220,12 +222,13 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
         v = math.prod(batch)
         if batching == "vmap":
             flat = lambda x: x.reshape((v,) + x.shape[len(batch):])  # noqa: E731
-            out = jax.vmap(lanes)(*jax.tree_util.tree_map(flat, (p, scn)))
+            out = jax.vmap(lanes, in_axes=(0, 0, None))(
+                *jax.tree_util.tree_map(flat, (p, scn)), own)
             return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
         v_pad = -(-v // LANES) * LANES
         p = jax.tree_util.tree_map(lambda x: _to_lanes(x, 0, v, v_pad), p)
         scn = jax.tree_util.tree_map(lambda x: _to_lanes(x, x.ndim - len(batch), v, v_pad), scn)
-        out = lanes(p, scn)
+        out = lanes(p, scn, own)
         return jax.tree_util.tree_map(lambda x: _from_lanes(x, batch, v), out)
 
     return rollout
@@ -257,11 +260,11 @@ def _simulate_fn(top_level: bool = True) -> Callable:
     """The jitted rollout behind :func:`simulate`: with :data:`COMPILER_OPTIONS` when it is the
     top-level program (``top_level``), a plain ``jax.jit`` inside another transformation (JAX
     takes compiler options on the outermost jit only; there the caller's jit decides them)."""
-    def run(params, scn, model, sim, batching):
-        return make_rollout(model, sim, batching, report_overflow=sim.neighbours == "cells")(
-            params, scn)
+    def run(params, scn, own, model, sim, batching, controller):
+        return make_rollout(model, sim, batching, report_overflow=sim.neighbours == "cells",
+                            controller=controller)(params, scn, own)
 
-    names = ("model", "sim", "batching")
+    names = ("model", "sim", "batching", "controller")
     return jit(run, static_argnames=names) if top_level else jax.jit(run, static_argnames=names)
 
 
@@ -279,7 +282,8 @@ def _top_level(tree) -> bool:
 
 
 def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
-             sim: SimOptions | None = None, batching: str = "minor_axis"):
+             sim: SimOptions | None = None, batching: str = "minor_axis",
+             controller: Controller = PAPER, own=None):
     """Jitted rollout of one scenario or a batch: ``(Metrics, Trajectory | None)``.
 
     ``params`` leaves scalars or of the batch shape ``B``; ``scn`` leaves ``(*B, n)``
@@ -298,6 +302,10 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     outermost jit only): ``swarm_jax.rollout.jit(simulate, static_argnames=...)`` gives a
     jitted ``simulate`` with this project's options, the same bits as ``simulate``.
 
+    ``controller``: the control law (:class:`swarm_jax.controller.Controller`; default the
+    paper's, eq. 8) and ``own`` its own params pytree (shared by the batch); the limits, the
+    integrator and the metrics are the same for every law.
+
     ``sim.neighbours`` is decided here (``auto``: by the scenario's size) and the neighbour
     lists are sized from the scenario (:func:`swarm_jax.neighbours.resolve`). A variant whose
     lists overflow is rerun, alone, with the overflowing capacities doubled until it fits; its
@@ -307,7 +315,10 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     """
     model = DEFAULT_MODEL if model is None else model
     sim = SimOptions() if sim is None else sim
-    top = _top_level((params, scn))
+    if not isinstance(controller, Controller):
+        raise ValueError(f"controller must be a swarm_jax.controller.Controller, got "
+                         f"{type(controller).__name__}")
+    top = _top_level((params, scn, own))
     concrete = top
     if _concrete(scn):
         validate_scenario(scn)
@@ -319,18 +330,20 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     elif sim.neighbours == "auto":
         sim = dataclasses.replace(sim, neighbours="dense")
     if sim.neighbours == "dense":
-        return _simulate_fn(top)(params, scn, model, sim, batching)
+        return _simulate_fn(top)(params, scn, own, model, sim, batching, controller)
     if not concrete:
         raise ValueError("sim.neighbours='cells' under jax.jit, jax.vmap or jax.grad: the "
                          "neighbour lists are sized and their overflows rerun from concrete "
                          "inputs; call simulate outside the transformation, or use "
                          "make_rollout(..., report_overflow=True)")
     N.check_params(params)
-    metrics, traj, overflow = _simulate_fn()(params, scn, model, sim, batching)
-    return _rerun_overflows(params, scn, model, sim, batching, metrics, traj, overflow)
+    metrics, traj, overflow = _simulate_fn()(params, scn, own, model, sim, batching, controller)
+    return _rerun_overflows(params, scn, model, sim, batching, metrics, traj, overflow,
+                            controller, own)
 
 
-def _rerun_overflows(params, scn, model, sim, batching, metrics, traj, overflow):
+def _rerun_overflows(params, scn, model, sim, batching, metrics, traj, overflow,
+                     controller=PAPER, own=None):
     """Rerun every variant flagged in ``overflow`` with the capacities it outgrew doubled
     (the skin doubled after an RK4 stage left it), until none is flagged; splice the reruns'
     results into ``(metrics, traj)``."""
@@ -357,7 +370,8 @@ def _rerun_overflows(params, scn, model, sim, batching, metrics, traj, overflow)
         sim = dataclasses.replace(sim, capacities=grown)
         sub = lambda tree, todo=todo: jax.tree_util.tree_map(  # noqa: E731
             lambda x: x[jnp.asarray(todo)], tree)
-        m2, t2, o2 = _simulate_fn()(sub(flat_p), sub(flat_s), model, sim, batching)
+        m2, t2, o2 = _simulate_fn()(sub(flat_p), sub(flat_s), own, model, sim, batching,
+                                    controller)
         for dst, src in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves((m2, t2)),
                             strict=True):
             dst[todo] = np.asarray(src)

@@ -264,13 +264,15 @@ PAPER_WALL_TARGET = (300, 300)
 
 
 def paper_u_trap(corrected: bool = True) -> Scenario:
-    """Case 1 (Fig. 6): U-shaped obstacle, clockwise rotation, target (280, 180)."""
+    """Case 1 (Fig. 6): U-shaped obstacle, clockwise rotation, target (280, 180); one
+    scenario, robot leaves ``(n,)``, obstacle leaves ``(m,)``."""
     obstacles = PAPER_U_OBSTACLES_CORRECTED if corrected else PAPER_U_OBSTACLES_PRINTED
     return from_points(PAPER_ROBOTS_U, obstacles, PAPER_U_TARGET, rotation=1.0, is_trap=True)
 
 
 def paper_wall() -> Scenario:
-    """Case 2 (Fig. 8): wall of ten obstacles, counter-clockwise rotation, target (300, 300)."""
+    """Case 2 (Fig. 8): wall of ten obstacles, counter-clockwise rotation, target (300, 300);
+    one scenario, robot leaves ``(n,)``, obstacle leaves ``(10,)``."""
     return from_points(PAPER_ROBOTS_WALL, PAPER_WALL_OBSTACLES, PAPER_WALL_TARGET, rotation=-1.0,
                        is_trap=True)
 
@@ -399,7 +401,8 @@ def lattice(n: int, spacing: float) -> jax.Array:
 
 
 def make_scenario(key: jax.Array, spec: ScenarioSpec) -> Scenario:
-    """One procedural scenario of ``spec.family``: a pure function of ``key``.
+    """One procedural scenario of ``spec.family``: a pure function of ``key``; robot leaves
+    ``(spec.n_robots,)``, obstacle leaves ``(spec.n_obstacles,)``.
 
     Robots start in a square cluster (:func:`start_cluster`) ``start_distance`` in front of
     the obstacle, the target
@@ -448,7 +451,8 @@ def make_scenario(key: jax.Array, spec: ScenarioSpec) -> Scenario:
 
 
 def make_batch(spec: ScenarioSpec, seed: int, count: int) -> Scenario:
-    """``count`` scenarios of one family; scenario ``i`` uses ``fold_in(PRNGKey(seed), i)``."""
+    """``count`` scenarios of one family, leaves ``(count, n)`` / ``(count, m)``; scenario
+    ``i`` uses ``fold_in(PRNGKey(seed), i)``."""
     if count < 1:
         raise ValueError(f"scenario.count must be >= 1, got {count}")
     keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(seed), i))(jnp.arange(count))
@@ -460,7 +464,8 @@ def make_batch(spec: ScenarioSpec, seed: int, count: int) -> Scenario:
 
 
 def pad(scn: Scenario, n_robots: int, n_obstacles: int) -> Scenario:
-    """Pad the last axis of robot and obstacle leaves to the given counts with masked entries.
+    """Pad the last axis of robot and obstacle leaves to the given counts with masked entries:
+    ``(*B, n)`` -> ``(*B, n_robots)``, ``(*B, m)`` -> ``(*B, n_obstacles)``.
 
     Padded robots sit at distinct far-away points (they never interact: masks exclude them).
     """
@@ -491,7 +496,8 @@ def pad(scn: Scenario, n_robots: int, n_obstacles: int) -> Scenario:
 
 
 def stack(scenarios: list[Scenario]) -> Scenario:
-    """Concatenate scenarios (single or batched) along a leading batch axis, padding to fit."""
+    """Concatenate scenarios (single ``(n,)`` or batched ``(V_k, n)``) along a leading batch
+    axis, padding to fit: leaves ``(sum V_k, max n)``."""
     batched = [jax.tree_util.tree_map(lambda x: x[None], s) if s.robot_x.ndim == 1 else s
                for s in scenarios]
     n = max(s.n_robots for s in batched)
@@ -520,5 +526,6 @@ def batch_size(scn: Scenario) -> int:
 
 
 def take(scn: Scenario, i) -> Scenario:
-    """Scenario(s) ``i`` of a batch."""
+    """Scenario(s) ``i`` of a batch: leaves ``(V, n)`` -> ``(n,)`` (an int ``i``) or
+    ``(len(i), n)`` (an index array)."""
     return jax.tree_util.tree_map(lambda x: x[i], scn)

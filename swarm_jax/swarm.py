@@ -7,8 +7,13 @@
 
 ``step`` is pure: ``jax.jit``, ``jax.vmap`` (over a batch of swarms) and ``jax.grad`` apply to
 it, and the rollout (:mod:`swarm_jax.rollout`) scans the same function. Static options (the
-reading of the paper, the integrator) are closed over by :func:`make_step`; ``sj.step`` is the
-step of the default reading with semi-implicit Euler.
+reading of the paper, the integrator, the control law) are closed over by :func:`make_step`;
+``sj.step`` is the step of the default reading with semi-implicit Euler. As one pair, with one
+argument order (params, then the scenario), from one factory:
+
+    init, step = sj.make_swarm(model, sim, controller)   # controller default: the paper's law
+    state = init(params, scenario)
+    state = step(state, params, scenario)
 
 The neighbour path. ``make_step(model, sim=sim)`` with ``sim.neighbours`` ``cells`` (or
 ``auto`` on a large scene: :func:`swarm_jax.neighbours.mode`) sums the obstacle and link terms
@@ -41,7 +46,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from swarm_jax import neighbours as N
-from swarm_jax.controller import Kinematics, World, control_input
+from swarm_jax.controller import PAPER, Controller, Kinematics, World, apply
 from swarm_jax.dynamics import INTEGRATORS
 from swarm_jax.neighbours import Near
 from swarm_jax.params import (
@@ -88,7 +93,9 @@ class State(NamedTuple):
 
 
 def init(scn: Scenario, params: Params | None = None, sim: SimOptions | None = None) -> State:
-    """The swarm at ``t = 0``: at the scenario's start positions, at rest. With ``sim`` on the
+    """The swarm at ``t = 0``: at the scenario's start positions, at rest (``State`` leaves
+    ``(*B, n)`` as the scenario's). :func:`make_swarm` gives it as ``init(params, scn)``, in
+    the step's argument order. With ``sim`` on the
     neighbour path (:func:`near_path`), also the lists at ``t = 0`` for ``params``
     (default ``Params()``), sized by ``sim.capacities``."""
     p = lax.complex(scn.robot_x, scn.robot_y)
@@ -141,18 +148,20 @@ def world_at(w0: World, t) -> World:
                        tx=w0.tx + w0.tvx * t, ty=w0.ty + w0.tvy * t)
 
 
-def advance(model: ModelOptions, integrator: Integrator = "semi_implicit_euler") -> Callable:
-    """``advance(k, i, params, w0) -> Kinematics``: one step of eq. (1) from step ``i``, in the
+def advance(model: ModelOptions, integrator: Integrator = "semi_implicit_euler",
+            controller: Controller = PAPER) -> Callable:
+    """``advance(k, i, params, w0, own=None) -> Kinematics``: one step of eq. (1) from step
+    ``i`` under ``controller`` (default the paper's law; ``own`` its own params), in the
     robots-first layout (``k``: :class:`~swarm_jax.controller.Kinematics` ``(n, *B)``, ``w0``:
     :func:`world`, params leaves scalars or ``(*B)``). What :func:`make_step` and the rollout's
     scan both call."""
     integrate = INTEGRATORS[integrator]
 
-    def advance_(k: Kinematics, i, params: Params, w0: World) -> Kinematics:
+    def advance_(k: Kinematics, i, params: Params, w0: World, own=None) -> Kinematics:
         t = i.astype(k.p.real.dtype) * params.sim.dt
 
         def accel(k, t):
-            return control_input(k, world_at(w0, t), params.gains, model)
+            return apply(controller, k, world_at(w0, t), params, own, model)
 
         return integrate(accel, k, t, params.sim)
 
@@ -165,10 +174,13 @@ class NearStep:
 
     ``refresh`` makes the lists complete for the state ``k`` at time ``t`` (with RK4, for the
     step about to be taken as well); ``advance`` integrates over them and flags an RK4 stage
-    that left the skin. ``params`` leaves scalars or ``(*B)``; ``w0``: :func:`world`."""
+    that left the skin. ``params`` leaves scalars or ``(*B)``; ``w0``: :func:`world`;
+    ``controller`` and its ``own`` params: the control law (default the paper's)."""
 
-    def __init__(self, model: ModelOptions, sim: SimOptions, p: Params, w0: World):
+    def __init__(self, model: ModelOptions, sim: SimOptions, p: Params, w0: World,
+                 controller: Controller = PAPER, own=None):
         self.model, self.sim, self.p, self.w0 = model, sim, p, w0
+        self.controller, self.own = controller, own
         self.caps, self.skin = sim.capacities, sim.neighbour_skin
         self.rk4 = sim.integrator == "rk4"
         self.integrate = INTEGRATORS[sim.integrator]
@@ -190,8 +202,8 @@ class NearStep:
         def accel(kk, tt):
             stages.append((kk, tt))
             w = world_at(self.w0, tt)
-            return control_input(kk, w, self.p.gains, self.model, N.obstacle_slots(near, tt),
-                                 N.robot_slots(near, kk, w))
+            return apply(self.controller, kk, w, self.p, self.own, self.model,
+                         N.obstacle_slots(near, tt), N.robot_slots(near, kk, w))
 
         k_new = self.integrate(accel, k, t, self.p.sim)
         for kk, tt in stages[1:]:  # RK4: every stage state must lie within the skin too
@@ -200,14 +212,18 @@ class NearStep:
 
 
 def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None = None,
-              sim: SimOptions | None = None) -> Callable:
-    """Factory of ``step(state, params, scn) -> State`` for a reading and an integrator.
+              sim: SimOptions | None = None, controller: Controller = PAPER) -> Callable:
+    """Factory of ``step(state, params, scn, own=None) -> State`` for a reading, an
+    integrator and a control law.
 
     ``state`` and ``scn`` batch-major (one swarm: ``(n,)`` leaves); ``params`` leaves scalars
     or of the batch shape. Pure: jit, vmap and grad apply. ``integrator``: default
     ``sim.integrator``, else semi-implicit Euler. ``sim``: its ``neighbours`` choose the path
     (:func:`near_path`; ``None``: dense), its ``capacities`` and ``neighbour_skin`` size the
-    lists; the state must then come from ``init(scn, params, sim)``.
+    lists; the state must then come from ``init(scn, params, sim)``. ``controller``
+    (:class:`swarm_jax.controller.Controller`, default the paper's law) and ``own``, its own
+    params pytree, decide the control input. :func:`make_swarm` gives ``init`` and ``step``
+    as one pair.
     """
     if sim is not None and integrator is not None and integrator != sim.integrator:
         raise ValueError(f"make_step got integrator={integrator!r} and sim.integrator="
@@ -215,13 +231,15 @@ def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None
     integrator = integrator or (sim.integrator if sim is not None else "semi_implicit_euler")
     if sim is not None:
         sim = dataclasses.replace(sim, integrator=integrator)
-    advance_ = advance(model, integrator)
+    advance_ = advance(model, integrator, controller)
 
-    def step(state: State, params: Params, scn: Scenario) -> State:
+    def step(state: State, params: Params, scn: Scenario, own=None) -> State:
+        """One step of eq. (1): ``state`` (leaves ``(*B, n)``, batch-major) -> the next
+        ``State``; ``params`` leaves scalars or ``(*B)``; ``own``: the controller's params."""
         params = as_arrays(params, scn.robot_x.dtype)
         k = Kinematics(minor(state.p), minor(state.v))
         if not near_path(sim, scn):
-            k = advance_(k, state.i, params, world(scn))
+            k = advance_(k, state.i, params, world(scn), own)
             return State(major(k.p), major(k.v), state.i + 1, state.near)
         if state.near is None:
             raise ValueError("the state has no neighbour lists (state.near is None) but "
@@ -232,7 +250,7 @@ def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None
             raise ValueError(f"state.near holds {have} (obstacle, robot) slots but "
                              f"sim.capacities has ({sim.capacities.obstacle_slots}, "
                              f"{sim.capacities.robot_slots}): init the state with this sim")
-        near_step = NearStep(model, sim, params, world(scn))
+        near_step = NearStep(model, sim, params, world(scn), controller, own)
         t = state.i.astype(k.p.real.dtype) * params.sim.dt
         near = near_step.refresh(state.near, k, t)
         k, near = near_step.advance(k, t, near)
@@ -241,5 +259,29 @@ def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None
     return step
 
 
-#: ``step(state, params, scn)`` of the default reading, semi-implicit Euler.
+def make_swarm(model: ModelOptions = DEFAULT_MODEL, sim: SimOptions | None = None,
+               controller: Controller = PAPER) -> tuple[Callable, Callable]:
+    """``(init, step)``, one pair with one argument order, for a reading, the static
+    simulation options (integrator, neighbour path) and a control law:
+
+    * ``init(params, scn) -> State``: the swarm at ``t = 0`` (leaves ``(*B, n)``);
+    * ``step(state, params, scn, own=None) -> State``: one step of eq. (1) under
+      ``controller`` (default the paper's law; ``own``: its own params pytree).
+
+    Both pure (jit, vmap and grad apply); ``scn`` batch-major, ``params`` leaves scalars or
+    ``(*B)``. On the neighbour path, size ``sim`` first with
+    ``swarm_jax.neighbours.resolve(sim, scn, params)``.
+    """
+    step_fn = make_step(model, sim=sim, controller=controller)
+
+    def init_fn(params: Params, scn: Scenario) -> State:
+        """The swarm at ``t = 0``: ``State`` with leaves ``(*B, n)``."""
+        return init(scn, params, sim)
+
+    return init_fn, step_fn
+
+
+#: ``step(state, params, scn, own=None) -> State``: one step of eq. (1) of the default reading
+#: under the paper's law, semi-implicit Euler, on the dense path. ``state``, ``scn`` batch-major
+#: (leaves ``(*B, n)``), ``params`` leaves scalars or ``(*B)``. See :func:`make_step`.
 step = make_step()

@@ -36,6 +36,7 @@ from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -46,6 +47,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from swarm_jax import neighbours as N
 from swarm_jax import scenarios as S
+from swarm_jax.controller import PAPER, Controller
 from swarm_jax.errors import SwarmJaxError
 from swarm_jax.metrics import METRIC_NAMES
 from swarm_jax.params import (
@@ -128,6 +130,10 @@ class Study:
     readings: tuple[Reading, ...]
     sim: SimOptions
     definition: dict  # the resolved config that produced the above, for the id and manifest
+    #: the control law every reading runs (:class:`swarm_jax.controller.Controller`, default
+    #: the paper's) and its own params pytree (shared by every variant; not swept)
+    controller: Controller = PAPER
+    own: Any = None
 
     def limits(self, reading: Reading) -> str:
         """The named actuator limits a reading runs under (:func:`swarm_jax.params.limits_name`),
@@ -139,7 +145,12 @@ class Study:
 
     @property
     def study_id(self) -> str:
-        blob = json.dumps(self.definition, sort_keys=True, default=str).encode()
+        d = self.definition
+        if self.controller != PAPER:  # another law: other numbers, another id (the default's
+            # ids are those of the studies run before the law was an argument)
+            d = {**d, "controller": self.controller.name,
+                 "controller_params": jax.tree_util.tree_map(np.asarray, self.own)}
+        blob = json.dumps(d, sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
 
@@ -164,20 +175,22 @@ class Execution:
 # The compiled chunk function
 
 
-def make_chunk_fn(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...]) -> Callable:
-    """``f(base, points, scenarios, p_idx, s_idx) -> Metrics (C,)``: gathers each variant's
-    parameters and scenario inside the compiled program, then rolls the chunk out.
+def make_chunk_fn(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
+                  controller: Controller = PAPER) -> Callable:
+    """``f(base, points, scenarios, p_idx, s_idx, own=None) -> Metrics (C,)``: gathers each
+    variant's parameters and scenario inside the compiled program, then rolls the chunk out
+    under ``controller`` (``own``: its params).
 
     On the neighbour path (``sim.neighbours == "cells"``, with ``sim.capacities``) it returns
     ``(Metrics (C,), overflow (C,))``: the variants flagged in ``overflow`` outgrew the
     capacities and are rerun by the engine (:func:`_rerun_overflows`)."""
     cells = sim.neighbours == "cells"
-    rollout = make_rollout(model, sim, report_overflow=cells)
+    rollout = make_rollout(model, sim, report_overflow=cells, controller=controller)
 
-    def chunk(base: Params, points: dict, scn: S.Scenario, p_idx, s_idx):
+    def chunk(base: Params, points: dict, scn: S.Scenario, p_idx, s_idx, own=None):
         over = {k: points[k][p_idx] for k in swept}
         params = replace_flat(base, **over) if over else base
-        out = rollout(params, jax.tree_util.tree_map(lambda x: x[s_idx], scn))
+        out = rollout(params, jax.tree_util.tree_map(lambda x: x[s_idx], scn), own)
         return (out[0], out[2]) if cells else out[0]
 
     return chunk
@@ -685,7 +698,8 @@ def _remove_leftovers(out_dir: Path, outputs: bool) -> None:
 
 @functools.lru_cache(maxsize=8)
 def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
-                   devices: tuple) -> tuple[Callable, NamedSharding, NamedSharding]:
+                   devices: tuple, controller: Controller = PAPER
+                   ) -> tuple[Callable, NamedSharding, NamedSharding]:
     """The jitted chunk function of a reading, and its (replicated, batch) shardings.
 
     Kept per process, so that a second run of the same shapes (a resume, another shard, a
@@ -693,8 +707,8 @@ def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
     """
     mesh = Mesh(np.asarray(devices), ("v",))
     rep, bat = NamedSharding(mesh, PartitionSpec()), NamedSharding(mesh, PartitionSpec("v"))
-    fn = jit(make_chunk_fn(model, sim, swept), in_shardings=(rep, rep, rep, bat, bat),
-             out_shardings=bat)
+    fn = jit(make_chunk_fn(model, sim, swept, controller),
+             in_shardings=(rep, rep, rep, bat, bat, rep), out_shardings=bat)
     return fn, rep, bat
 
 
@@ -717,7 +731,8 @@ def _neighbour_sim(sim: SimOptions, scn: S.Scenario, base: Params, pts: dict) ->
 
 def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: ModelOptions,
                      sim: SimOptions, swept: tuple[str, ...], devices: tuple, base: Params,
-                     pts: dict, scn: S.Scenario, n_s: int) -> int:
+                     pts: dict, scn: S.Scenario, n_s: int, controller: Controller = PAPER,
+                     own=None) -> int:
     """Rerun the variants of a chunk whose neighbour lists overflowed (``overflow`` ``(C,)``,
     the bits of :data:`swarm_jax.neighbours.OVERFLOW`) with the capacities they outgrew
     doubled, until none overflows; their rows of ``host`` are replaced in place. A variant's
@@ -735,13 +750,13 @@ def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: Mod
             raise StudyError(f"neighbour lists overflow at their largest capacities "
                              f"({sim.capacities}), flags {flags}")
         sim = dataclasses.replace(sim, capacities=grown, neighbour_skin=skin)
-        fn, _, bat = _chunk_program(model, sim, swept, devices)
+        fn, _, bat = _chunk_program(model, sim, swept, devices, controller)
         block = len(devices) * LANES
         size = math.ceil(len(todo) / block) * block
         vt = v[todo]
         vp = np.concatenate([vt, np.full(size - len(vt), vt[-1])])
         out, again = fn(base, pts, scn, jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
-                        jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat))
+                        jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), own)
         for f in METRIC_NAMES:
             host[f][todo] = np.asarray(getattr(out, f))[: len(todo)]
         reruns += len(todo)
@@ -847,12 +862,12 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
         rd = study.readings[r]
         base = as_arrays(rd.base(study.base), dtype)
         sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
-        fn, _, bat = _chunk_program(rd.model, sim, tuple(points), devices)
+        fn, _, bat = _chunk_program(rd.model, sim, tuple(points), devices, study.controller)
         idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
         t0 = time.perf_counter()
         if bar is not None:  # the bar says why it stands still
             bar.set_postfix_str(f"compiling reading {rd.name}")
-        compiled = fn.lower(base, pts, study.scenarios.batch, idx0, idx0).compile()
+        compiled = fn.lower(base, pts, study.scenarios.batch, idx0, idx0, study.own).compile()
         timing["compile_seconds"] += time.perf_counter() - t0
         if bar is not None:
             bar.set_postfix_str(f"reading {rd.name}")
@@ -864,13 +879,13 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
             t0 = time.perf_counter()
             out = compiled(base, pts, study.scenarios.batch,
                            jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
-                           jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat))
+                           jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), study.own)
             if sim.neighbours == "cells":
                 out, overflow = out
                 host = {f: np.array(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
                 timing["overflow_reruns"] += _rerun_overflows(
                     host, np.asarray(overflow)[: len(v)], v, rd.model, sim, tuple(points),
-                    devices, base, pts, study.scenarios.batch, n_s)
+                    devices, base, pts, study.scenarios.batch, n_s, study.controller, study.own)
             else:
                 host = {f: np.asarray(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
             t1 = time.perf_counter()

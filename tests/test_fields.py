@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from swarm_jax import fields as F
-from swarm_jax.params import Gains, ModelOptions
+from swarm_jax.params import PAPER_LITERAL, Gains, ModelOptions
 
 G = Gains()  # Table I
 
@@ -126,7 +126,7 @@ def test_link_force_equal_and_opposite():
 
 
 def test_finite_at_singularities_values_and_gradients():
-    kd = F.link_kd(G, ModelOptions())
+    kd = F.link_kd(G, PAPER_LITERAL)  # the reading this test was written for
     zero = jnp.float32(0.0)
     for fn in (lambda x: F.repulsive_force(x, zero, G),
                lambda x: F.link_force(x, zero, kd, G),

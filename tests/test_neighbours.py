@@ -18,7 +18,6 @@ from swarm_jax.params import (
     DEFAULT_MODEL,
     PAPER_LITERAL,
     Capacities,
-    ModelOptions,
     Params,
     SimOptions,
     as_arrays,
@@ -136,8 +135,9 @@ def test_lists_hold_every_pair_within_range_and_nothing_beyond():
 
 
 READINGS = {"default": DEFAULT_MODEL, "literal": PAPER_LITERAL,
-            "mean": ModelOptions(obstacle_sum="mean"),
-            "own_no_rotation": ModelOptions(obstacle_sum="own", rotation=False)}
+            "literal_mean": dataclasses.replace(PAPER_LITERAL, obstacle_sum="mean"),
+            "own_no_rotation": dataclasses.replace(PAPER_LITERAL, obstacle_sum="own",
+                                                   rotation=False)}
 
 
 def test_control_law_over_the_lists_equals_the_dense_one():

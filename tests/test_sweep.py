@@ -39,6 +39,37 @@ def _cli(*args, env=None, timeout=300):
                           env={**os.environ, **(env or {})})
 
 
+def _scaled_paper_law(k, w, params, own, model):
+    from swarm_jax.controller import control_input
+
+    return own["gain"] * control_input(k, w, params.gains, model)
+
+
+def test_a_custom_controller_runs_through_the_sweep(tmp_path):
+    """A user's law (the paper's times its own gain of 1.0, an exact product) through the
+    engine: every metric the bits of the paper's default, under another study id."""
+    import dataclasses
+
+    import numpy as np
+
+    from swarm_jax.controller import Controller
+    from swarm_jax.metrics import METRIC_NAMES
+
+    study = C.study(_cfg(*TINY))
+    mine = dataclasses.replace(study, controller=Controller("scaled", _scaled_paper_law),
+                               own={"gain": 1.0})
+    assert mine.study_id != study.study_id
+    runs = []
+    for s, d in ((study, tmp_path / "paper"), (mine, tmp_path / "mine")):
+        run_study(s, d, Execution(chunk_size=28, progress=False), log=lambda _: None)
+        runs.append(collect(d))
+    a, b = runs
+    assert len(a) == len(b) == 28  # the 3 x 3 grid less its infeasible points, x 4 scenes
+    for col in METRIC_NAMES:
+        x, y = a[col].to_numpy(), b[col].to_numpy()
+        assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), col
+
+
 def test_chunk_size_changes_no_result(tmp_path):
     _, a = _run(tmp_path / "a", 5)
     _, b = _run(tmp_path / "b", 28)

@@ -13,9 +13,9 @@ paper's U-trap and the first random U-traps of ``sweep=default``, seed 0). The l
 * ``plain``: the same attraction, repulsion and links without the rotational field: plain
   potential fields, which hold the swarm in the trap's pocket where the forces balance;
 * ``swirl``: plain potential fields plus another escape rule, a tangential push of a fixed
-  magnitude (its own param ``swirl``) around every sensed obstacle, in the obstacle's rotation
-  direction (eq. 16's ``n_or``), instead of the paper's gain that grows with the pull towards
-  the target (eq. 20).
+  magnitude (its own param ``swirl``: 0.05, 0.2, 1) around every sensed obstacle, in the
+  obstacle's rotation direction (eq. 16's ``n_or``), instead of the paper's gain that grows
+  with the pull towards the target (eq. 20).
 """
 
 from __future__ import annotations
@@ -57,10 +57,13 @@ def swirl_law(k, w, params, own, model):
     return jnp.where(w.rmask, u, 0.0)
 
 
-LAWS = {
+SWIRL = Controller("swirl", swirl_law)
+LAWS = {  # the swirls share one compiled program: ``own`` is an input, not a constant
     "paper": (sj.PAPER_CONTROLLER, None),
     "plain": (Controller("plain", plain_law), None),
-    "swirl": (Controller("swirl", swirl_law), {"swirl": 1.0}),
+    "swirl 0.05": (SWIRL, {"swirl": 0.05}),
+    "swirl 0.2": (SWIRL, {"swirl": 0.2}),
+    "swirl 1": (SWIRL, {"swirl": 1.0}),
 }
 
 
@@ -73,7 +76,7 @@ def scenes() -> sj.Scenario:
 
 def table() -> pd.DataFrame:
     """One row per law: counts over the scenes, the mean time to target of those reached,
-    the wall time of its ``simulate`` (compile included)."""
+    the wall time of its ``simulate`` (compile included, once per law)."""
     scn = scenes()
     rows = []
     for name, (ctrl, own) in LAWS.items():

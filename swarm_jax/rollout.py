@@ -36,6 +36,7 @@ from jax import lax
 
 from swarm_jax import metrics as M
 from swarm_jax import neighbours as N
+from swarm_jax.compilation_cache import use_default as use_default_compilation_cache
 from swarm_jax.controller import Kinematics, World
 from swarm_jax.params import DEFAULT_MODEL, ModelOptions, Params, SimOptions, as_arrays
 from swarm_jax.params import validate_params as _validate
@@ -280,7 +281,11 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     lists overflow is rerun, alone, with the overflowing capacities doubled until it fits; its
     results are then the bits a run with those capacities from the start would give (the
     capacities change no number while nothing overflows), so no result is ever truncated.
+
+    The first call turns on the persistent compilation cache (:mod:`swarm_jax.compilation_cache`:
+    ``$SWARM_JAX_COMPILATION_CACHE``, default ``~/.cache/swarm_jax/xla``), unless one was chosen.
     """
+    use_default_compilation_cache()  # a program compiled by an earlier process is read back
     model = DEFAULT_MODEL if model is None else model
     sim = SimOptions() if sim is None else sim
     concrete = _concrete((params, scn))

@@ -336,6 +336,9 @@ def main(argv: list[str] | None = None) -> int:
     add_version_flag(ap, "swarm-replay")
     args = ap.parse_args(argv)
     quiet_jax()
+    from swarm_jax.compilation_cache import use_default
+
+    use_default()
     try:
         return _run(args)
     except SwarmJaxError as e:

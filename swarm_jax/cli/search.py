@@ -188,6 +188,9 @@ def _print(summary: dict, out_dir: Path) -> None:
 
 @hydra_app("swarm_search", prog="swarm-search")
 def main(cfg: DictConfig) -> float:
+    from swarm_jax.compilation_cache import use_default
+
+    use_default()
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     summary = run(cfg, out_dir)
     _print(summary, out_dir)

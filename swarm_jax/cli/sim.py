@@ -19,6 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 from swarm_jax import config as C
 from swarm_jax import store
 from swarm_jax.cli import hydra_app, log
+from swarm_jax.compilation_cache import use_default as use_default_compilation_cache
 from swarm_jax.params import flat_params, limits_name
 from swarm_jax.rollout import simulate
 from swarm_jax.scenarios import batch_size, take
@@ -176,6 +177,7 @@ def search_trial(cfg: DictConfig, out_dir: Path) -> float:
 
 @hydra_app("sim", prog="swarm-sim")
 def main(cfg: DictConfig) -> float:
+    use_default_compilation_cache()
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     if cfg.get("search_trial"):
         return search_trial(cfg, out_dir)

@@ -43,19 +43,12 @@ def set_cpu_devices(n: int) -> None:
 
 
 def use_compilation_cache(path: str | None) -> None:
-    """Turn on JAX's persistent compilation cache in ``path`` (nothing for "" or None).
+    """JAX's persistent compilation cache in ``path`` (``execution.compilation_cache``; "" or
+    None: off), whatever ``SWARM_JAX_COMPILATION_CACHE`` says
+    (:func:`swarm_jax.compilation_cache.use`)."""
+    from swarm_jax import compilation_cache
 
-    Every program is cached, however fast it compiled: the chunk function compiles in 2-3 s,
-    above JAX's default threshold, but the small ones are worth keeping too.
-    """
-    if not path:
-        return
-    import jax
-
-    directory = Path(path).expanduser()
-    directory.mkdir(parents=True, exist_ok=True)
-    jax.config.update("jax_compilation_cache_dir", str(directory))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    compilation_cache.use(path)
 
 
 def record_run(cfg: DictConfig, out_dir: Path, manifest: dict) -> None:

@@ -1,0 +1,70 @@
+"""JAX's persistent compilation cache, on by default: a program compiled once (by any
+``swarm-*`` command, :func:`swarm_jax.rollout.simulate`, a test run) is read back from disk by
+the next process that builds it, instead of being compiled again.
+
+The directory is ``$SWARM_JAX_COMPILATION_CACHE`` if that is set (``''``: no persistent cache),
+else :data:`DEFAULT_DIRECTORY`. A directory the user gave JAX itself (``JAX_COMPILATION_CACHE_DIR``
+or ``jax.config.update("jax_compilation_cache_dir", ...)``) is kept, and so is an explicit
+choice made through :func:`use` (``swarm-sweep``'s ``execution.compilation_cache``).
+
+A cached program is the same executable, so it gives the same bits. Like any compiled code, the
+directory is trusted: do not share it with users you do not trust (JAX's warning).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+#: The environment variable naming the cache directory (``''`` turns the cache off).
+ENV = "SWARM_JAX_COMPILATION_CACHE"
+#: The directory used when :data:`ENV` is not set.
+DEFAULT_DIRECTORY = "~/.cache/swarm_jax/xla"
+
+_chosen = False  # use() was called: the choice stands for the rest of the process
+
+
+def directory() -> str:
+    """The configured directory: ``$SWARM_JAX_COMPILATION_CACHE`` or the default (``''``:
+    off)."""
+    return os.environ.get(ENV, DEFAULT_DIRECTORY)
+
+
+def use(path: str | None) -> None:
+    """Turn JAX's persistent compilation cache on in ``path`` (``''`` or ``None``: off), for
+    the rest of the process.
+
+    Every program is cached, however fast it compiled: the core chunk function compiles in
+    seconds, above JAX's default threshold, but the small ones add up in a short command.
+    """
+    global _chosen
+    _chosen = True
+    import jax
+
+    target = str(Path(path).expanduser()) if path else None
+    if target is not None:
+        Path(target).mkdir(parents=True, exist_ok=True)
+    current = jax.config.jax_compilation_cache_dir
+    if current == target:
+        return
+    jax.config.update("jax_compilation_cache_dir", target)
+    if target is not None:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    if current is not None:  # JAX opens its cache once: another directory needs a fresh start
+        from jax.experimental.compilation_cache import compilation_cache as cc
+
+        cc.reset_cache()
+
+
+def use_default() -> None:
+    """:func:`use` the configured :func:`directory`, unless a cache was chosen already (by
+    :func:`use`, or by the user through JAX's own setting). Cheap after the first call."""
+    global _chosen
+    if _chosen:
+        return
+    import jax
+
+    if jax.config.jax_compilation_cache_dir is not None:  # the user's own JAX setting
+        _chosen = True
+        return
+    use(directory())

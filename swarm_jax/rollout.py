@@ -10,8 +10,10 @@ batch of params (and the other way round). Inside, the batch moves to the minor 
 before the scan, and the step runs on robots-first arrays (:mod:`swarm_jax.controller`).
 
 **Lane padding.** The batch is padded to a multiple of :data:`LANES` variants (repeating the last
-one) and laid out ``(n, 1, V)``. Measured, a variant's results are then the same bits in a batch
-of 1, of 17 or of 4096, at any position and on one or two devices (``tests/test_rollout.py``);
+one) and laid out ``(n, 1, V)``; :func:`simulate` pads before the compiled program, so every
+batch of as many blocks (a single run, 23 variants, 64) runs one program, compiled once.
+Measured, a variant's results are then the same bits in a batch of 1, of 17 or of 4096, at any
+position and on one or two devices (``tests/test_rollout.py``);
 unpadded, XLA:CPU compiled a short or ragged batch to other vector code (other fused
 multiply-adds) and a variant's last bits depended on the size of its batch. The unit axis is
 for speed: ``(n, 1, V)`` runs about 15 % faster than ``(n, V)`` on this project's CPU
@@ -262,6 +264,46 @@ def _simulate_fn() -> Callable:
     return jit(run, static_argnames=("model", "sim", "batching"))
 
 
+@cache
+def _lane_fns() -> tuple[Callable, Callable]:
+    """``pad(params, scn, v_pad)``: the batch flattened and padded to ``v_pad`` variants
+    (repeating the last), batch-major; ``unpad(out, batch)``: the first ``prod(batch)``
+    variants of a padded result, reshaped to ``batch``. Each one small program per shape."""
+
+    def pad(params, scn, v_pad):
+        batch = batch_shape(params, scn)
+        v = math.prod(batch)
+        scn_nd = scn.robot_x.ndim - 1
+
+        def flat(x, own):
+            x = jnp.broadcast_to(x, batch + x.shape[x.ndim - own:])
+            return _to_lanes(x, own, v, v_pad)[0]
+
+        return (jax.tree_util.tree_map(lambda x: flat(jnp.asarray(x, scn.robot_x.dtype), 0),
+                                       params),
+                jax.tree_util.tree_map(lambda x: flat(x, x.ndim - scn_nd), scn))
+
+    def unpad(out, batch):
+        v = math.prod(batch)
+        return jax.tree_util.tree_map(lambda x: x[:v].reshape(batch + x.shape[1:]), out)
+
+    return (jax.jit(pad, static_argnames="v_pad"), jax.jit(unpad, static_argnames="batch"))
+
+
+def _run(params, scn, model, sim, batching):
+    """The compiled rollout, the batch padded to whole blocks of :data:`LANES` outside the
+    program: every batch of as many blocks (a single run, 17 variants, 64) runs one program,
+    compiled once. The program pads nothing itself then (its batch is whole blocks), so each
+    variant gets the bits it gets in any batch."""
+    if batching != "minor_axis":
+        return _simulate_fn()(params, scn, model, sim, batching)
+    batch = batch_shape(params, scn)
+    v_pad = -(-math.prod(batch) // LANES) * LANES
+    pad, unpad = _lane_fns()
+    out = _simulate_fn()(*pad(params, scn, v_pad=v_pad), model, sim, batching)
+    return unpad(out, batch=batch)
+
+
 def _concrete(tree) -> bool:
     return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(tree))
 
@@ -299,14 +341,14 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     elif sim.neighbours == "auto":
         sim = dataclasses.replace(sim, neighbours="dense")
     if sim.neighbours == "dense":
-        return _simulate_fn()(params, scn, model, sim, batching)
+        return _run(params, scn, model, sim, batching)
     if not concrete:
         raise ValueError("sim.neighbours='cells' under jax.jit or jax.vmap: the neighbour "
                          "lists are sized and their overflows rerun from concrete inputs; "
                          "call simulate outside the transformation, or use "
                          "make_rollout(..., report_overflow=True)")
     N.check_params(params)
-    metrics, traj, overflow = _simulate_fn()(params, scn, model, sim, batching)
+    metrics, traj, overflow = _run(params, scn, model, sim, batching)
     return _rerun_overflows(params, scn, model, sim, batching, metrics, traj, overflow)
 
 
@@ -337,7 +379,7 @@ def _rerun_overflows(params, scn, model, sim, batching, metrics, traj, overflow)
         sim = dataclasses.replace(sim, capacities=grown)
         sub = lambda tree, todo=todo: jax.tree_util.tree_map(  # noqa: E731
             lambda x: x[jnp.asarray(todo)], tree)
-        m2, t2, o2 = _simulate_fn()(sub(flat_p), sub(flat_s), model, sim, batching)
+        m2, t2, o2 = _run(sub(flat_p), sub(flat_s), model, sim, batching)
         for dst, src in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves((m2, t2)),
                             strict=True):
             dst[todo] = np.asarray(src)

@@ -10,7 +10,7 @@ import pytest
 import swarm_jax as sj
 from swarm_jax import scenarios as S
 from swarm_jax.params import DEFAULT_MODEL, Params, SimOptions, as_arrays, replace_flat
-from swarm_jax.rollout import make_rollout, simulate
+from swarm_jax.rollout import _simulate_fn, make_rollout, simulate
 
 SHORT = SimOptions(n_steps=600, metric_every=10)
 
@@ -46,10 +46,13 @@ def test_batched_equals_loop_bit_for_bit_and_vmap_to_tolerance(batch):
     batched, _ = simulate(p, batch, DEFAULT_MODEL, SHORT)
     vmapped, _ = simulate(p, batch, DEFAULT_MODEL, SHORT, batching="vmap")
     _assert_metrics_equal(batched, vmapped)  # another layout: other roundings
+    programs = _simulate_fn()._cache_size()
     for i in range(6):
         pi = replace_flat(params, **{"gains.c1": c1[i], "gains.c2": c1[i] + 1.0})
         single, _ = simulate(pi, S.take(batch, i), DEFAULT_MODEL, SHORT)
         _assert_metrics_identical(single, jax.tree_util.tree_map(lambda x, i=i: x[i], batched))
+    # padded before the program: a single run is the batch of 6's program, not a new one
+    assert _simulate_fn()._cache_size() == programs
 
 
 @pytest.mark.parametrize("x64", [False, True], ids=["float32", "float64"])

@@ -24,7 +24,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from swarm_jax import scenarios as S
-from swarm_jax.errors import SwarmJaxError
+from swarm_jax.errors import SwarmJaxError, check_seed
 from swarm_jax.params import (
     DEFAULT_MODEL,
     LIMITS,
@@ -317,6 +317,10 @@ def scenarios(cfg, dtype=None) -> S.Scenario:
     family = d["family"]
     if d["count"] < 1:
         raise ConfigError(f"scenario.count must be >= 1, got {d['count']}")
+    try:
+        check_seed("scenario.seed", d.get("seed", 0))
+    except SwarmJaxError as e:
+        raise ConfigError(str(e)) from None
     for key in ("target_velocity", "obstacle_velocity"):
         v = d.get(key)
         if not (isinstance(v, list) and len(v) == 2):

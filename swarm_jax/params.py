@@ -313,6 +313,9 @@ class SimOptions:
         if self.record_every % self.metric_every:
             raise ValueError(f"sim.record_every ({self.record_every}) must be a multiple of "
                              f"sim.metric_every ({self.metric_every})")
+        if self.record_every > self.n_steps:  # no step would be recorded
+            raise ValueError(f"sim.record_every ({self.record_every}) must be <= sim.n_steps "
+                             f"({self.n_steps})")
         _check_choice("sim.neighbours", self.neighbours, Neighbours)
         skin = self.neighbour_skin
         if (isinstance(skin, bool) or not isinstance(skin, (int, float))
@@ -435,6 +438,12 @@ def param_violations(flat: dict, dtype=None) -> list[tuple[str, object]]:
     rule("metric.left_cone must be < 180 (degrees)", f["metric.left_cone"] >= 180)
     if dtype is not None:
         rules += dtype_violations(flat, dtype)
+    # docs/readings.md, reading 8: the neighbour radius must exceed the links' rest length r0,
+    # or a formation at r0 has no link to hold it (after the range rules, which name a
+    # length that is too large for its dtype first)
+    r_alpha, r0 = f["gains.r_alpha"], f["gains.r0"]
+    rule("gains.r_alpha must be > gains.r0 (a link must reach beyond its rest length)",
+         np.isfinite(r_alpha) & np.isfinite(r0) & (r0 > 0) & (r_alpha > 0) & (r_alpha <= r0))
     return rules
 
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarm_jax.errors import SwarmJaxError
+from swarm_jax.errors import SwarmJaxError, check_seed
 from swarm_jax.expressions import Expression, ExpressionError, parse
 from swarm_jax.params import PARAM_NAMES, UNBOUNDED, Params, flat_params, param_violations
 
@@ -69,6 +69,9 @@ class Axis:
                        for v in self.values):
                 raise SpaceError(f"{where}.values must be finite for {self.name}"
                                  + (" (or inf, no limit)" if self.name in UNBOUNDED else ""))
+            if len(set(self.values)) != len(self.values):  # a point would run twice
+                raise SpaceError(f"{where}.values must be distinct for {self.name}, got "
+                                 f"{list(self.values)}")
             if sampler != "grid":
                 raise SpaceError(f"{where}: explicit values need sampler=grid, not {sampler}")
             return
@@ -118,6 +121,7 @@ class Space:
 
     def __post_init__(self):
         where = "sweep.space"
+        check_seed(f"{where}.seed", self.seed)
         if self.sampler not in SAMPLERS:
             raise SpaceError(f"{where}.sampler must be one of {list(SAMPLERS)}, "
                              f"got {self.sampler!r}")

@@ -76,8 +76,13 @@ PARAM_CASES = (
        for k in ("gains.k_tp", "gains.k_op", "gains.c2", "sim.dt", "metric.stall_time")]
     + [({k: 1e-40}, "float32", f"{k} underflows float32")
        for k in ("gains.k_ov", "gains.k_jv", "sim.dt", "metric.limit_tolerance")]
-    + [({k: 1e19}, "float32", f"{k} is a length above the largest safe magnitude in float32")
-       for k in LENGTHS]
+    + [({k: 1e19, **({"gains.r_alpha": 2e19} if k == "gains.r0" else {})}, "float32",
+        f"{k} is a length above the largest safe magnitude in float32") for k in LENGTHS]
+    # docs/readings.md, reading 8: r_alpha must exceed r0
+    + [({"gains.r_alpha": 15.0}, None, "gains.r_alpha must be > gains.r0"),
+       ({"gains.r_alpha": 20.0}, None, "gains.r_alpha must be > gains.r0"),  # equal: no
+       ({"gains.r0": 30.0}, None, "gains.r_alpha must be > gains.r0"),
+       ({"gains.r_alpha": [22.0, 19.0]}, None, "gains.r_alpha must be > gains.r0")]
     + [({"gains.c1": [0.1, float("nan")]}, None, "gains.c1 must be finite"),  # batched leaves
        ({"sim.dt": [0.05, -0.1, 0.02]}, None, "sim.dt must be > 0"),
        ({"gains.r0": [1.0, 1e300]}, "float64", "gains.r0 is a length above")]
@@ -265,6 +270,14 @@ BUILD_CASES = [
     ("sim.record_every=-10", "sim.record_every must be >= 0"),
     ("sim.record_every=15", "sim.record_every (15) must be a multiple of sim.metric_every"),
     ("sim.metric_every=0", "sim.metric_every must be a positive integer"),
+    ("gains.r_alpha=15", "gains.r_alpha must be > gains.r0 (a link must reach beyond its rest "
+                         "length), got gains.r0=20.0, gains.r_alpha=15.0"),
+    ("gains.r0=25", "gains.r_alpha must be > gains.r0"),
+    ("sim.record_every=20 sim.n_steps=10", "sim.record_every (20) must be <= sim.n_steps (10)"),
+    ("sim.record_every=12010", "sim.record_every (12010) must be <= sim.n_steps (12000)"),
+    ("scenario.seed=-1", "scenario.seed must be in [0, 2^63), got -1"),
+    ("scenario=u_trap scenario.seed=9223372036854775808", "scenario.seed must be in [0, 2^63)"),
+    ("scenario=forest scenario.seed=-7", "scenario.seed must be in [0, 2^63), got -7"),
     ("sim.dtype=float16", "sim.dtype must be float32 or float64, got 'float16'"),
     ("model.obstacle_damping_sign=2", "model.obstacle_damping_sign must be +1 or -1"),
     ("model.rotation_gain_norm=max", "model.rotation_gain_norm must be one of"),
@@ -346,6 +359,15 @@ STUDY_CASES = [
     ("sweep.scenarios.1.count=0", "sweep.scenarios[1] (u_trap): scenario.count must be >= 1"),
     ("sweep.scenarios.1.n_robots=1", "sweep.scenarios[1] (u_trap): scenario.n_robots must be"),
     ("sweep.scenarios.1.name=paper_u_trap", "sweep.scenarios: names must be unique"),
+    ("sweep.space.seed=-1", "sweep.space.seed must be in [0, 2^63), got -1"),
+    ("sweep.space.seed=9223372036854775808", "sweep.space.seed must be in [0, 2^63)"),
+    ("sweep.space.axes.0.values=[0.5,0.5]", "sweep.space.axes[0].values must be distinct for "
+                                            "gains.c1, got [0.5, 0.5]"),
+    ("sweep.space.axes.1.values=[1.0,2.0,1.0]", "sweep.space.axes[1].values must be distinct"),
+    ("sweep.space.axes.1.name=gains.c1", "sweep.space.axes: a parameter appears twice"),
+    ("sweep.space.axes.0.high=0.0", "sweep.space.axes[0]: gains.c1 range is empty"),
+    ("sweep.scenarios.1.seed=-3", "sweep.scenarios[1] (u_trap): scenario.seed must be in"),
+    ("gains.r_alpha=19", "gains.r_alpha must be > gains.r0"),
 ]
 
 
@@ -375,6 +397,58 @@ EXECUTION_CASES = [
 def test_execution_options_are_refused_naming_the_key(app, overrides, message):
     with pytest.raises(C.ConfigError, match="^" + re.escape(message)):
         C.execution(_compose(app, *overrides.split()))
+
+
+CALIBRATION_CASES = [
+    ("calibration.left=west", "calibration.left must be one of ['turn', 'figure']"),
+    ("calibration.top=0", "calibration.top must be >= 1, got 0"),
+    ("calibration.copies=0", "calibration.copies must be >= 1, got 0"),
+    ("calibration.refine_readings=-2", "calibration.refine_readings must be >= 1, got -2"),
+    ("calibration.refine_rounds=-1", "calibration.refine_rounds must be >= 0, got -1"),
+    ("calibration.jitter=-1", "calibration.jitter must be a finite number >= 0, got -1.0"),
+    ("calibration.jitter=nan", "calibration.jitter must be a finite number >= 0, got nan"),
+    ("calibration.tolerance=inf", "calibration.tolerance must be a finite number >= 0"),
+    ("calibration.seed=-1", "calibration.seed must be in [0, 2^63), got -1"),
+    ("calibration.seed=9223372036854775808", "calibration.seed must be in [0, 2^63)"),
+]
+
+
+@pytest.mark.parametrize("override, message", CALIBRATION_CASES,
+                         ids=[o for o, _ in CALIBRATION_CASES])
+def test_calibration_options_are_refused_naming_the_key(override, message):
+    from swarm_jax.cli.calibrate import check_calibration
+
+    _raises(lambda: check_calibration(_compose("swarm_calibrate", override).calibration), message)
+
+
+SEED_CASES = [(-1, "must be in [0, 2^63), got -1"), (2 ** 63, "must be in [0, 2^63)"),
+              (2 ** 64 + 1, "must be in [0, 2^63)"), (1.5, "must be an integer seed, got 1.5"),
+              (True, "must be an integer seed, got True"), ("7", "must be an integer seed")]
+
+
+@pytest.mark.parametrize("seed, rule", SEED_CASES, ids=[repr(s) for s, _ in SEED_CASES])
+def test_a_seed_outside_0_to_2_63_is_refused_by_space_and_search(seed, rule):
+    from swarm_jax.search.strategies import Strategy
+    from swarm_jax.space import Axis, Space
+
+    _raises(lambda: Space(axes=(Axis("gains.c1", 0, 1, num=2),), seed=seed),
+            f"sweep.space.seed {rule}")
+    _raises(lambda: Strategy(seed=seed).check(2), f"search.seed {rule}")
+    S.make_batch(S.ScenarioSpec(), 2 ** 63 - 1, 1)  # the largest seed is a seed
+
+
+EMPTY_DIR_CASES = ["hydra.run.dir=", "hydra.run.dir=''", 'hydra.run.dir=""', "hydra.run.dir= ",
+                   "++hydra.run.dir=", "hydra.sweep.dir="]
+
+
+@pytest.mark.parametrize("arg", EMPTY_DIR_CASES)
+def test_an_empty_output_directory_is_refused(arg):
+    from swarm_jax.cli import empty_output_dir
+
+    line = empty_output_dir(["gains.c1=0.5", arg])
+    key = arg.lstrip("+").split("=")[0]
+    assert line is not None and line.startswith(f"{key} must name a directory"), line
+    assert empty_output_dir(["hydra.run.dir=out", "gains.c1="]) is None
 
 
 # ------------------------------------------------------------------------------------------
@@ -540,6 +614,10 @@ def _cli_cases(tmp: str):
                          2, {}),
         "calibrate_cpu_devices": ("calibrate", ["execution.cpu_devices=-1"],
                                   "error: execution.cpu_devices must be >= 0", 2, {}),
+        "sim_empty_run_dir": ("sim", ["hydra.run.dir="],
+                              "error: hydra.run.dir must name a directory, got ''", 2, {}),
+        "sweep_empty_run_dir": ("sweep", ["hydra.run.dir=''"],
+                                "error: hydra.run.dir must name a directory", 2, {}),
         "calibrate_left": ("calibrate", ["calibration.left=west"],
                            "error: calibration.left must be one of ['turn', 'figure']", 2, {}),
     }
@@ -619,3 +697,59 @@ def test_a_refused_sweep_leaves_the_damaged_directory_alone(cli_results):
     assert files == ["manifest.json", "sweep.log"]  # Hydra's job log, nothing of the study
     with open(f"{tmp}/garbage/manifest.json", "rb") as f:
         assert f.read() == b"\x00\xff not json {"
+
+
+def test_an_empty_output_directory_writes_nothing_where_the_command_ran(cli_results):
+    tmp, out = cli_results
+    assert out["sim_empty_run_dir"][0] == 2 and out["sweep_empty_run_dir"][0] == 2
+    assert not os.path.exists(f"{tmp}/.hydra") and not os.path.exists(f"{tmp}/metrics.json")
+    assert not os.path.exists(f"{tmp}/manifest.json")
+
+
+# ------------------------------------------------------------------------------------------
+# 9. the count: distinct refused inputs, as docs/refusals.md states it
+
+def _distinct_cases() -> set[tuple[str, str]]:
+    """Every refused case of this file as ``(what receives it, the input)``: the same input to
+    the same program or function counts once, however many tests read it (a command line's
+    case and the in-process check of the same override are one case)."""
+    cases: set[tuple[str, str]] = set()
+
+    def add(surface, inputs):
+        cases.update((surface, str(i)) for i in inputs)
+
+    add("validate_params", map(_case_id, PARAM_CASES))
+    add("validate_params", [f"gains.k_op={v!r}" for v in ("abc", None, True, 1 + 2j)])
+    add("validate_params", ["a dict for params"])
+    add("from_points", [repr(sorted(b.items())) for b, _ in POINT_CASES])
+    add("simulate", [m for _, m in SIMULATE_CASES])
+    add("swarm-sim", [o for o, _ in BUILD_CASES])
+    add("swarm-sweep", [o for o, _ in STUDY_CASES])
+    add("swarm-sweep", [o for o, _ in EXECUTION_CASES])  # swarm-calibrate's: the same rules
+    add("swarm-calibrate", [o for o, _ in CALIBRATION_CASES])
+    add("seed", [repr(s) for s, _ in SEED_CASES])
+    add("hydra.run.dir", EMPTY_DIR_CASES)
+    add("sweep.space.constraints", [t for t, _ in CONDITION_CASES])
+    add("swarm-replay --where", [t for t, _ in WHERE_CASES])
+    add("composition", [f"{a}:{o}" for a, o, _ in HYDRA_CASES])
+    add("manifest.json", ["nested too deeply"])
+    add("swarm-sim", ["scenario.name=${nosuch}"])
+    surfaces = {"sim": "swarm-sim", "sweep": "swarm-sweep", "calibrate": "swarm-calibrate"}
+    hydra = {f"{a}:{o}" for a, o, _ in HYDRA_CASES}
+    for name, (app, args, _, status, _) in _cli_cases("{tmp}").items():
+        if status != 2:
+            continue  # HYDRA_FULL_ERROR: a developer's traceback, not a refusal
+        key = " ".join(args)
+        if f"{app}:{key}" in hydra or "hydra.run.dir=" in key and key in EMPTY_DIR_CASES:
+            continue
+        cases.add((surfaces.get(app, app), key))
+    return cases
+
+
+def test_the_battery_counts_at_least_450_distinct_cases_as_the_doc_says():
+    n = len(_distinct_cases())
+    doc = open(os.path.join(os.path.dirname(__file__), "..", "docs", "refusals.md")).read()
+    stated = re.search(r"(\d+) distinct refused inputs", doc)
+    assert stated is not None, "docs/refusals.md must state the count"
+    assert int(stated.group(1)) == n, f"docs/refusals.md states {stated.group(1)}, the file has {n}"
+    assert n >= 450, n

@@ -106,6 +106,21 @@ def refusal(e: BaseException) -> str | None:
     return None
 
 
+_OUTPUT_DIR = re.compile(r"^(?:\+{0,2})(hydra\.(?:run|sweep)\.dir)=(.*)$", re.S)
+
+
+def empty_output_dir(argv) -> str | None:
+    """The refusal (without ``error: ``) of a command line that sets Hydra's output directory
+    to nothing (``hydra.run.dir=``, ``hydra.run.dir=''``, blanks): Hydra would write the run
+    into the current directory. ``None`` when no argument does."""
+    for arg in argv:
+        m = _OUTPUT_DIR.match(arg)
+        if m and m.group(2).strip().strip("'\"").strip() == "":
+            return (f"{m.group(1)} must name a directory, got {m.group(2)!r} (an empty one would "
+                    "write into the current directory)")
+    return None
+
+
 def refuse(e: BaseException) -> None:
     """Print the refusal of ``e`` (one line on stderr, ``error: ...``) and exit with status 2,
     if ``e`` is bad input (:func:`refusal`) and ``HYDRA_FULL_ERROR=1`` is not set; else
@@ -221,6 +236,10 @@ def hydra_app(config_name: str, prog: str):
                 return None
             if args or kwargs:  # main(cfg): the task on a composed config, no Hydra
                 return run(*args, **kwargs)
+            line = empty_output_dir(sys.argv[1:])
+            if line is not None and not full_error():
+                print(f"error: {line}", file=sys.stderr)
+                sys.exit(2)
             return refusing_hydra(run)
 
         return main

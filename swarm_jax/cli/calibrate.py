@@ -91,12 +91,11 @@ def figures(model, params, out_dir: Path, n_steps: int) -> dict:
     return out
 
 
-def run(cfg: DictConfig, out_dir: Path) -> dict:
+def check_calibration(c) -> None:
+    """Refuse a ``calibration`` config (a composed ``swarm-calibrate`` one's) naming the key."""
     from swarm_jax.calibration import LEFT
-    from swarm_jax.cli.sweep import set_cpu_devices, use_compilation_cache
-    from swarm_jax.sweep import study_lock
+    from swarm_jax.errors import SwarmJaxError, check_seed
 
-    c = cfg.calibration
     if c.left not in LEFT:
         raise C.ConfigError(f"calibration.left must be one of {list(LEFT)} (the readings of "
                             f"Fig. 8's 'towards the left'), got {c.left!r}")
@@ -109,6 +108,17 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
         if not (math.isfinite(c[key]) and c[key] >= 0):
             raise C.ConfigError(f"calibration.{key} must be a finite number >= 0, "
                                 f"got {c[key]}")
+    try:
+        check_seed("calibration.seed", c.seed)
+    except SwarmJaxError as e:
+        raise C.ConfigError(str(e)) from None
+
+
+def run(cfg: DictConfig, out_dir: Path) -> dict:
+    from swarm_jax.cli.sweep import set_cpu_devices, use_compilation_cache
+    from swarm_jax.sweep import study_lock
+
+    check_calibration(cfg.calibration)
     execution = C.execution(cfg)  # validated before JAX starts its devices
     set_cpu_devices(cfg.execution.cpu_devices)
     use_compilation_cache(cfg.execution.compilation_cache)

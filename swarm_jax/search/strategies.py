@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from swarm_jax.errors import SwarmJaxError, check_seed
 from swarm_jax.search.objectives import OBJECTIVE_NAMES, rank
 from swarm_jax.search.problem import (
     Problem,
@@ -87,6 +88,10 @@ class Strategy:
 
     def check(self, dim: int) -> None:
         w = "search"
+        try:
+            check_seed(f"{w}.seed", self.seed)
+        except SwarmJaxError as e:
+            raise SearchError(str(e)) from None
         if self.name not in STRATEGIES:
             raise SearchError(f"{w}.name must be one of {list(STRATEGIES)}, got {self.name!r}")
         if self.population < 1:

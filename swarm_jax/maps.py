@@ -90,8 +90,20 @@ class MapSpec:
             v = getattr(self, key)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"scenario.{key} must be a finite number > 0, got {v}")
-        if self.clearing < 0:
-            raise ValueError(f"scenario.clearing must be >= 0, got {self.clearing}")
+        for key in ("clearing", "max_turn_deg"):
+            v = getattr(self, key)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"scenario.{key} must be a finite number >= 0, got {v}")
+        for key in ("size", "corridor_length", "origin", "start", "target"):
+            v = getattr(self, key)
+            if v is not None and not all(isinstance(x, int | float) and math.isfinite(x)
+                                         for x in v):
+                raise ValueError(f"scenario.{key} must be finite numbers, got {list(v)}")
+        for key in ("maze_cells", "n_robots", "n_obstacles", "corridor_turns"):
+            v = getattr(self, key)
+            if any(isinstance(x, bool) or not isinstance(x, int)
+                   for x in (v if isinstance(v, tuple) else (v,))):
+                raise ValueError(f"scenario.{key} must be integers, got {v!r}")
         if min(self.size) <= 0 or min(self.maze_cells) < 1 or self.corridor_turns < 0:
             raise ValueError("scenario.size must be > 0, scenario.maze_cells >= 1 and "
                              "scenario.corridor_turns >= 0, got "
@@ -326,6 +338,12 @@ def read_occupancy(path: str | Path) -> dict:
             # above Pillow's pixel limit it warns, above twice the limit it refuses: both here
             warnings.simplefilter("error", Image.DecompressionBombWarning)
             with Image.open(path) as im:
+                w, h = im.size  # from the header: nothing decoded yet
+                if w * h > MAX_IMAGE_PIXELS:
+                    raise ValueError(
+                        f"{path}: an image of {w} x {h} pixels, above the {MAX_IMAGE_PIXELS} "
+                        f"pixels a map may have (it would take about {_gib(w * h * 17)} to "
+                        "read): downsample it and raise resolution")
                 im.load()
                 lightness = _lightness(im, path)
     except (Image.DecompressionBombWarning, Image.DecompressionBombError) as e:
@@ -410,6 +428,7 @@ def make_map(key: jax.Array, spec: MapSpec) -> S.Scenario:
         negate = grid.get("negate", spec.negate)
         thresh = grid.get("occupied_thresh", spec.occupied_thresh)
         p_occ = grid["lightness"] if negate else 1.0 - grid["lightness"]
+        check_occupancy(spec, p_occ > thresh, res, origin, spec.image)
         walls = occupancy_walls(p_occ > thresh, res, origin)
         obstacles = wall_points(walls, spec.point_spacing)
         start, target = np.asarray(spec.start, float), np.asarray(spec.target, float)
@@ -429,10 +448,109 @@ def make_map(key: jax.Array, spec: MapSpec) -> S.Scenario:
                      spec.n_obstacles)
 
 
+#: The most memory the building of one map may ask for (its obstacle points, the forest's
+#: Poisson-disc grid, an occupancy image's pixels), as :func:`build_bytes` estimates it: a map
+#: beyond it is refused before anything is allocated.
+MAP_MEMORY_LIMIT = 4 * 2 ** 30
+
+#: The most pixels an occupancy image may have, read from its header before it is decoded
+#: (a 8192 x 8192 map; each pixel is read as a float64 lightness and an occupancy mask).
+MAX_IMAGE_PIXELS = 8192 * 8192
+
+
+def _gib(b: float) -> str:
+    return f"{b / 2 ** 30:.3g} GiB"
+
+
+def build_bytes(spec: MapSpec) -> tuple[int, str]:
+    """An estimate of the memory that building one map of ``spec`` takes, and what decides it
+    (the keys to change). Forest: the Poisson-disc sampler's grid (cells of side
+    ``tree_spacing / sqrt 2``, 8 bytes each) and point buffer (``4 w h / tree_spacing^2``
+    points of 16 bytes); maze, corridor: the wall points (length over ``point_spacing``, 16
+    bytes each, twice while corners are merged); occupancy: not here (its image header,
+    :func:`read_occupancy`)."""
+    ps = spec.point_spacing
+    if spec.family == "forest":
+        w, h = spec.size
+        r = spec.tree_spacing
+        cell = r / math.sqrt(2)
+        grid = (math.ceil(w / cell) + 4) * (math.ceil(h / cell) + 4) * 8
+        pts = max(4 * w * h / (r * r), 16) * 16
+        return int(grid + pts), f"scenario.tree_spacing={r:g} in scenario.size={list(spec.size)}"
+    if spec.family == "maze":
+        cols, rows = spec.maze_cells
+        length = (2 * cols * rows + cols + rows) * spec.maze_cell
+        why = (f"scenario.maze_cells={list(spec.maze_cells)} of scenario.maze_cell="
+               f"{spec.maze_cell:g} at scenario.point_spacing={ps:g}")
+        return int(32 * (length / ps + 2 * cols * rows + cols + rows)), why
+    if spec.family == "corridor":
+        legs = spec.corridor_turns + 1
+        # a mitred wall is at most 5 times its leg (scale capped at 1 / 0.2)
+        length = 2 * legs * 5 * spec.corridor_length[1] + 2 * 5 * spec.corridor_width
+        why = (f"scenario.corridor_turns={spec.corridor_turns} legs up to "
+               f"{spec.corridor_length[1]:g} at scenario.point_spacing={ps:g}")
+        return int(32 * (length / ps + 2 * legs + 2)), why
+    return 0, ""
+
+
+def check_size(spec: MapSpec) -> None:
+    """Refuse a map whose building would ask for more than :data:`MAP_MEMORY_LIMIT`, naming
+    the estimate and the keys, before anything is allocated."""
+    need, why = build_bytes(spec)
+    if need > MAP_MEMORY_LIMIT:
+        raise ValueError(f"scenario family {spec.family!r}: {why} asks for about {_gib(need)} "
+                         f"to build one map, above the limit of {_gib(MAP_MEMORY_LIMIT)} "
+                         "(fewer, larger cells or points)")
+    if spec.family == "forest":
+        w, h = spec.size
+        side = math.ceil(math.sqrt(spec.n_robots)) * spec.robot_spacing
+        if side > h or 2 * spec.clearing + side > w:
+            raise ValueError(
+                f"scenario.n_robots ({spec.n_robots}) at scenario.robot_spacing "
+                f"{spec.robot_spacing:g} start in a lattice of side {side:g}, which does not "
+                f"fit the forest (scenario.size={list(spec.size)}, scenario.clearing="
+                f"{spec.clearing:g}): the robots would start outside the map")
+
+
+def check_occupancy(spec: MapSpec, occupied: np.ndarray, res: float, origin, path) -> None:
+    """Refuse an occupancy scene whose start lattice or target lie outside the map, or whose
+    target or a start lies in an occupied cell (``occupied``: row 0 the top)."""
+    rows, cols = np.shape(occupied)
+    x0, y0 = float(origin[0]), float(origin[1])
+    x1, y1 = x0 + cols * res, y0 + rows * res
+
+    def cell(x, y):
+        c = np.floor((np.asarray(x) - x0) / res).astype(np.int64)
+        r = rows - 1 - np.floor((np.asarray(y) - y0) / res).astype(np.int64)
+        return np.clip(r, 0, rows - 1), np.clip(c, 0, cols - 1)
+
+    tx, ty = spec.target
+    if not (x0 <= tx < x1 and y0 <= ty < y1):
+        raise ValueError(f"scenario.target {list(spec.target)} lies outside the map {path} "
+                         f"(x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}))")
+    if occupied[cell(tx, ty)]:
+        raise ValueError(f"scenario.target {list(spec.target)} lies inside an obstacle of the "
+                         f"map {path}")
+    robots = np.asarray(S.lattice(spec.n_robots, spec.robot_spacing)) + np.asarray(spec.start)
+    out = ((robots[:, 0] < x0) | (robots[:, 0] >= x1) | (robots[:, 1] < y0)
+           | (robots[:, 1] >= y1))
+    if out.any():
+        raise ValueError(f"scenario.start {list(spec.start)}: {int(out.sum())} of the "
+                         f"{spec.n_robots} robots of the start lattice lie outside the map "
+                         f"{path} (x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}))")
+    inside = occupied[cell(robots[:, 0], robots[:, 1])]
+    if inside.any():
+        raise ValueError(f"scenario.start {list(spec.start)}: {int(inside.sum())} of the "
+                         f"{spec.n_robots} robots of the start lattice lie inside obstacles of "
+                         f"the map {path}")
+
+
 def make_batch(spec: MapSpec, seed: int, count: int) -> S.Scenario:
     """``count`` scenes of one family; scene ``i`` uses ``fold_in(PRNGKey(seed), i)``, padded
-    to a common obstacle count (leaves ``(count, ...)``)."""
+    to a common obstacle count (leaves ``(count, ...)``). A map too large to build, or one
+    whose swarm would start outside it, is refused first (:func:`check_size`)."""
     if count < 1:
         raise ValueError(f"scenario.count must be >= 1, got {count}")
+    check_size(spec)
     base = jax.random.PRNGKey(seed)
     return S.stack([make_map(jax.random.fold_in(base, i), spec) for i in range(count)])

@@ -135,7 +135,7 @@ def test_occupancy_points_follow_the_occupied_cells_boundary(tmp_path, fmt):
     dark block (columns 10-15, rows 5-8 of 20) is x in [30, 42], y in [17, 25]."""
     _write_map(tmp_path, fmt)
     spec = MP.MapSpec(family="occupancy", n_robots=4, image=str(tmp_path / "floor.yaml"),
-                      point_spacing=1.0, start=(20.0, 0.0), target=(60.0, 20.0))
+                      point_spacing=1.0, start=(25.0, 5.0), target=(60.0, 20.0))
     scn = MP.make_map(jax.random.PRNGKey(0), spec)
     pts = _points(scn)
     x0, x1, y0, y1 = 30.0, 42.0, 17.0, 25.0
@@ -148,8 +148,8 @@ def test_occupancy_points_follow_the_occupied_cells_boundary(tmp_path, fmt):
     # negate flips the reading: now the free pixels are dark, i.e. occupied
     neg = MP.make_map(jax.random.PRNGKey(0), MP.MapSpec(
         family="occupancy", n_robots=4, image=str(tmp_path / f"floor.{fmt}"), negate=True,
-        point_spacing=1.0, start=(0.0, 0.0), target=(1.0, 1.0)))
-    assert len(_points(neg)) > len(pts)
+        point_spacing=1.0, robot_spacing=5.0, start=(65.0, 65.0), target=(55.0, 60.0)))
+    assert len(_points(neg)) > len(pts)  # (the swarm and its target in the now free block)
 
 
 def _floor_image(mode: str) -> Image.Image:
@@ -189,7 +189,7 @@ def test_every_image_mode_reads_the_same_map(tmp_path, mode, fmt):
     assert grid["lightness"].shape == (20, 30)
     assert 0.0 <= grid["lightness"].min() and grid["lightness"].max() <= 1.0
     spec = MP.MapSpec(family="occupancy", n_robots=4, image=str(path), point_spacing=1.0,
-                      resolution=2.0, origin=(10.0, -5.0), start=(20.0, 0.0),
+                      resolution=2.0, origin=(10.0, -5.0), start=(25.0, 5.0),
                       target=(60.0, 20.0))
     assert len(_points(MP.make_map(jax.random.PRNGKey(0), spec))) == 2 * (12 + 8)
 
@@ -291,7 +291,7 @@ def test_the_scenario_configs_build_the_map_families(tmp_path):
         assert S.batch_size(scn) == 2 and scn.n_obstacles > 20
     _write_map(tmp_path)
     cfg = _compose("scenario=occupancy", f"scenario.image={tmp_path / 'floor.yaml'}",
-                   "scenario.start=[20,0]", "scenario.target=[60,20]", "scenario.n_robots=4")
+                   "scenario.start=[25,5]", "scenario.target=[60,20]", "scenario.n_robots=4")
     assert C.scenarios(cfg.scenario).n_obstacles > 0
     with pytest.raises(C.ConfigError, match="needs scenario.image"):
         C.scenarios(_compose("scenario=occupancy").scenario)

@@ -320,6 +320,204 @@ def test_swarm_sim_config_is_refused_naming_the_key(overrides, message):
         C.build(_compose("sim", *overrides.split()))
 
 
+# the large-scene families: sizes refused by the estimate of what building a map takes, before
+# anything is allocated (maps.check_size), non-finite sizes, and swarms that start off the map
+MAP_CASES = [
+    ("scenario=forest scenario.tree_spacing=0.001", "scenario family 'forest': scenario."
+     "tree_spacing=0.001 in scenario.size=[1200.0, 800.0] asks for about 7.15e+04 GiB to build "
+     "one map, above the limit of 4 GiB"),
+    ("scenario=forest scenario.tree_spacing=0.05", "scenario family 'forest': scenario."
+     "tree_spacing=0.05 in scenario.size=[1200.0, 800.0] asks for about"),
+    ("scenario=forest scenario.size=[1e7,1e7] scenario.clearing=40",
+     "scenario family 'forest': scenario.tree_spacing=40 in scenario.size=[10000000.0, "
+     "10000000.0] asks for about"),
+    ("scenario=forest scenario.n_robots=1000000", "scenario.n_robots (1000000) at scenario."
+     "robot_spacing 20 start in a lattice of side 20000, which does not fit the forest"),
+    ("scenario=forest scenario.n_robots=2000", "scenario.n_robots (2000) at scenario."
+     "robot_spacing 20 start in a lattice of side 900"),
+    ("scenario=forest scenario.robot_spacing=500", "scenario.n_robots (64) at scenario."
+     "robot_spacing 500 start in a lattice of side 4000"),
+    ("scenario=forest scenario.clearing=600", "scenario.n_robots (64) at scenario.robot_spacing"
+     " 20 start in a lattice of side 160, which does not fit the forest"),
+    ("scenario=forest scenario.size=[inf,800]", "scenario.size must be finite numbers, got "
+     "[inf, 800.0]"),
+    ("scenario=forest scenario.size=[1200,nan]", "scenario.size must be finite numbers"),
+    ("scenario=forest scenario.size=[0,800]", "scenario.size must be > 0"),
+    ("scenario=forest scenario.size=[1200]", "scenario.size must be [x, y] or [low, high]"),
+    ("scenario=forest scenario.clearing=nan", "scenario.clearing must be a finite number >= 0"),
+    ("scenario=forest scenario.clearing=inf", "scenario.clearing must be a finite number >= 0"),
+    ("scenario=forest scenario.clearing=-1", "scenario.clearing must be a finite number >= 0"),
+    ("scenario=forest scenario.tree_spacing=nan", "scenario.tree_spacing must be a finite "
+                                                  "number > 0"),
+    ("scenario=forest scenario.tree_spacing=0", "scenario.tree_spacing must be a finite number"),
+    ("scenario=forest scenario.tree_spacing=-40", "scenario.tree_spacing must be a finite"),
+    ("scenario=forest scenario.robot_spacing=0", "scenario.robot_spacing must be a finite"),
+    ("scenario=forest scenario.robot_spacing=inf", "scenario.robot_spacing must be a finite"),
+    ("scenario=forest scenario.n_robots=1", "scenario.n_robots must be >= 2 (N >= 2), got 1"),
+    ("scenario=forest scenario.n_obstacles=-1", "scenario.n_obstacles must be >= 0, got -1"),
+    ("scenario=forest scenario.n_obstacles=3", "scenario.n_obstacles (3) is smaller than the "
+                                               "map's"),
+    ("scenario=forest scenario.rotation=up", "scenario.rotation must be cw, ccw or random"),
+    ("scenario=corridor scenario.max_turn_deg=nan", "scenario.max_turn_deg must be a finite "
+                                                    "number >= 0, got nan"),
+    ("scenario=corridor scenario.max_turn_deg=inf", "scenario.max_turn_deg must be a finite"),
+    ("scenario=corridor scenario.max_turn_deg=-10", "scenario.max_turn_deg must be a finite"),
+    ("scenario=corridor scenario.corridor_length=[300,inf]", "scenario.corridor_length must be "
+                                                             "finite numbers"),
+    ("scenario=corridor scenario.corridor_length=[500,300]", "scenario.corridor_length must be "
+                                                             "0 < low <= high"),
+    ("scenario=corridor scenario.corridor_length=[0,300]", "scenario.corridor_length must be"),
+    ("scenario=corridor scenario.corridor_turns=-1", "scenario.size must be > 0, scenario."
+                                                     "maze_cells >= 1 and scenario.corridor_turns"),
+    ("scenario=corridor scenario.corridor_turns=100000000", "scenario family 'corridor': "
+     "scenario.corridor_turns=100000000 legs up to 500 at scenario.point_spacing=6 asks for"),
+    ("scenario=corridor scenario.point_spacing=1e-6", "scenario family 'corridor': scenario."
+                                                      "corridor_turns=4 legs up to 500 at"),
+    ("scenario=corridor scenario.corridor_width=nan", "scenario.corridor_width must be a finite"),
+    ("scenario=corridor scenario.corridor_width=30", "scenario.corridor_width (30) cannot hold "
+                                                     "the start lattice"),
+    ("scenario=maze scenario.maze_cells=[100000,100000]", "scenario family 'maze': scenario."
+     "maze_cells=[100000, 100000] of scenario.maze_cell=200 at scenario.point_spacing=6 asks"),
+    ("scenario=maze scenario.point_spacing=1e-7", "scenario family 'maze': scenario.maze_cells="
+                                                  "[6, 6] of scenario.maze_cell=200"),
+    ("scenario=maze scenario.maze_cells=[0,3]", "scenario.size must be > 0, scenario.maze_cells"),
+    ("scenario=maze scenario.maze_cell=inf", "scenario.maze_cell must be a finite number > 0"),
+    ("scenario=maze scenario.maze_cell=50", "scenario.maze_cell (50) cannot hold the start"),
+    ("scenario=maze scenario.point_spacing=0", "scenario.point_spacing must be a finite number"),
+    ("scenario=occupancy", "scenario family 'occupancy' needs scenario.image, scenario.start"),
+    ("scenario=occupancy scenario.image=nosuch.png scenario.start=[0,0] scenario.target=[1,1]",
+     "scenario.image: no such file nosuch.png"),
+    ("scenario=occupancy scenario.image=x.png scenario.start=[0,nan] scenario.target=[1,1]",
+     "scenario.start must be finite numbers"),
+    ("scenario=occupancy scenario.image=x.png scenario.start=[0,0] scenario.target=[inf,1]",
+     "scenario.target must be finite numbers"),
+    ("scenario=occupancy scenario.image=x.png scenario.start=[0,0] scenario.target=[1,1] "
+     "scenario.resolution=0", "scenario.resolution must be a finite number > 0"),
+    ("scenario=occupancy scenario.image=x.png scenario.start=[0,0] scenario.target=[1,1] "
+     "scenario.occupied_thresh=1.5", "scenario.occupied_thresh must be in [0, 1)"),
+    ("scenario=occupancy scenario.image=x.png scenario.start=[0,0] scenario.target=[1,1] "
+     "scenario.origin=[0,inf]", "scenario.origin must be finite numbers"),
+]
+
+
+@pytest.mark.parametrize("overrides, message", MAP_CASES, ids=[o for o, _ in MAP_CASES])
+def test_a_map_family_is_refused_before_it_is_built(overrides, message, monkeypatch):
+    from swarm_jax import maps as MP
+
+    if "asks for about" in message or "does not fit" in message:  # refused before building
+        for name in ("poisson_disc", "maze_walls", "corridor_walls", "wall_points"):
+            monkeypatch.setattr(MP, name, _never_built)
+    with pytest.raises(C.ConfigError, match="^" + re.escape(message)):
+        C.build(_compose("sim", *overrides.split()))
+
+
+def _never_built(*_, **__):
+    raise AssertionError("the map was built")
+
+
+def _map(tmp_path, rows=20, cols=30):
+    """A map of ``rows x cols`` pixels, 2 length units each, origin (10, -5): free, a dark block
+    at rows 5-8, columns 10-15 (x in [30, 42], y in [17, 25])."""
+    from PIL import Image
+
+    img = np.full((rows, cols), 254, np.uint8)
+    img[5:9, 10:16] = 0
+    Image.fromarray(img).save(tmp_path / "floor.png")
+    (tmp_path / "floor.yaml").write_text("image: floor.png\nresolution: 2.0\n"
+                                         "origin: [10.0, -5.0, 0.0]\nnegate: 0\n")
+    return tmp_path / "floor.yaml"
+
+
+OCCUPANCY_CASES = [
+    (dict(target=(36.0, 20.0)), "scenario.target [36.0, 20.0] lies inside an obstacle of the map"),
+    (dict(target=(100.0, 20.0)), "scenario.target [100.0, 20.0] lies outside the map"),
+    (dict(target=(60.0, -6.0)), "scenario.target [60.0, -6.0] lies outside the map"),
+    (dict(start=(25.0, 0.0)), "scenario.start [25.0, 0.0]: 2 of the 4 robots of the start "
+                              "lattice lie outside the map"),
+    (dict(start=(500.0, 500.0)), "scenario.start [500.0, 500.0]: 4 of the 4 robots"),
+    (dict(start=(36.0, 21.0), robot_spacing=2.0), "scenario.start [36.0, 21.0]: 4 of the 4 "
+                                                  "robots of the start lattice lie inside"),
+    (dict(start=(30.0, 17.0), robot_spacing=4.0), "scenario.start [30.0, 17.0]: 1 of the 4 "
+                                                  "robots of the start lattice lie inside"),
+    (dict(n_robots=400), "scenario.start [25.0, 5.0]: "),
+]
+
+
+@pytest.mark.parametrize("bad, message", OCCUPANCY_CASES, ids=[m[:45] for _, m in OCCUPANCY_CASES])
+def test_an_occupancy_swarm_off_the_map_or_a_target_in_a_wall_is_refused(tmp_path, bad,
+                                                                          message):
+    from swarm_jax import maps as MP
+
+    kw = dict(family="occupancy", n_robots=4, image=str(_map(tmp_path)), point_spacing=1.0,
+              start=(25.0, 5.0), target=(60.0, 20.0))
+    MP.make_batch(MP.MapSpec(**kw), 0, 1)  # the good map builds
+    _raises(lambda: MP.make_batch(MP.MapSpec(**{**kw, **bad}), 0, 1), message)
+
+
+def _png_header(width: int, height: int) -> bytes:
+    """A PNG's signature and header chunk only: what Pillow reads before decoding."""
+    import struct
+    import zlib
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    chunk = b"IHDR" + ihdr
+    idat = b"IDAT" + zlib.compress(b"\x00" * 64)  # the first pixels only
+    return (b"\x89PNG\r\n\x1a\n" + struct.pack(">I", len(ihdr)) + chunk
+            + struct.pack(">I", zlib.crc32(chunk)) + struct.pack(">I", len(idat) - 4) + idat
+            + struct.pack(">I", zlib.crc32(idat)))
+
+
+MAP_FILE_CASES = {
+    # above Pillow's decompression-bomb limit (twice 89 million pixels): refused at its header
+    "huge.png": (lambda d: _png_header(15000, 15000), "too large an image (Image size "
+                 "(225000000 pixels) exceeds limit"),
+    "big.png": (lambda d: _png_header(9000, 9000), "an image of 9000 x 9000 pixels, above "
+                "the 67108864 pixels a map may have (it would take about 1.28 GiB to read)"),
+    "wide.png": (lambda d: _png_header(70000, 1000), "an image of 70000 x 1000 pixels"),
+    "header.png": (lambda d: _png_header(64, 64), "not a readable image"),  # truncated pixels
+    "empty.png": (lambda d: b"", "not a readable image"),
+    "text.pgm": (lambda d: b"P5\n30 20\n255\n" + b"\x00" * 7, "not a readable image"),
+    "empty.yaml": (lambda d: b"", "an occupancy YAML must be a mapping with an 'image' entry"),
+    "blank.yaml": (lambda d: b"\n\n# only a comment\n", "an occupancy YAML must be a mapping"),
+    "abc.yaml": (lambda d: b"image: floor.png\nresolution: abc\n",
+                 "resolution must be a finite number, got 'abc'"),
+    "inf.yaml": (lambda d: b"image: floor.png\nresolution: .inf\n",
+                 "resolution must be a finite number, got inf"),
+    "nanorigin.yaml": (lambda d: b"image: floor.png\norigin: [0, .nan]\n",
+                       "origin must be [x, y] or [x, y, yaw] of finite numbers"),
+    "shortorigin.yaml": (lambda d: b"image: floor.png\norigin: [0]\n",
+                         "origin must be [x, y] or [x, y, yaw]"),
+    "thresh.yaml": (lambda d: b"image: floor.png\noccupied_thresh: -0.1\n",
+                    "occupied_thresh must be in [0, 1), got -0.1"),
+    "thresh1.yaml": (lambda d: b"image: floor.png\noccupied_thresh: 1\n",
+                     "occupied_thresh must be in [0, 1), got 1"),
+    "negnull.yaml": (lambda d: b"image: floor.png\nnegate: null\n",
+                     "negate must be 0, 1, true or false, got None"),
+    "imagenum.yaml": (lambda d: b"image: 5\n", "an occupancy YAML must be a mapping with an "
+                                                "'image' entry (a file name), got {'image': 5}"),
+    "imageempty.yaml": (lambda d: b"image: ''\n", "an occupancy YAML must be a mapping with"),
+    "latin1.yaml": (lambda d: b"image: caf\xe9.png\n", "not a readable YAML file"),
+    "tab.yaml": (lambda d: b"image: floor.png\n\tresolution: 1\n", "not a readable YAML file"),
+    "scalar.yaml": (lambda d: b"floor.png\n", "an occupancy YAML must be a mapping"),
+}
+
+
+@pytest.mark.parametrize("name", list(MAP_FILE_CASES))
+def test_a_bad_map_file_is_refused_naming_the_file(tmp_path, name, monkeypatch):
+    from PIL import Image
+
+    from swarm_jax import maps as MP
+
+    data, message = MAP_FILE_CASES[name]
+    _map(tmp_path)
+    (tmp_path / name).write_bytes(data(tmp_path))
+    decoded = []
+    if message.startswith(("an image of", "too large")):  # by its header: never decoded
+        monkeypatch.setattr(Image.Image, "load", lambda self: decoded.append(1))
+    _raises(lambda: MP.read_occupancy(tmp_path / name), f"{tmp_path / name}: {message}")
+    assert not decoded  # refused from the header: nothing decoded
+
+
 def test_float64_takes_what_float32_refuses():
     for key in ("gains.k_op=1e39", "gains.k_ov=1e-40", "gains.r_beta=1e19"):
         with pytest.raises(C.ConfigError):
@@ -728,6 +926,9 @@ def _distinct_cases() -> set[tuple[str, str]]:
     add("swarm-sweep", [o for o, _ in EXECUTION_CASES])  # swarm-calibrate's: the same rules
     add("swarm-calibrate", [o for o, _ in CALIBRATION_CASES])
     add("seed", [repr(s) for s, _ in SEED_CASES])
+    add("swarm-sim", [o for o, _ in MAP_CASES])
+    add("maps.make_batch (occupancy)", [repr(sorted(b.items())) for b, _ in OCCUPANCY_CASES])
+    add("map file", list(MAP_FILE_CASES))
     add("hydra.run.dir", EMPTY_DIR_CASES)
     add("sweep.space.constraints", [t for t, _ in CONDITION_CASES])
     add("swarm-replay --where", [t for t, _ in WHERE_CASES])
@@ -736,7 +937,7 @@ def _distinct_cases() -> set[tuple[str, str]]:
     add("swarm-sim", ["scenario.name=${nosuch}"])
     surfaces = {"sim": "swarm-sim", "sweep": "swarm-sweep", "calibrate": "swarm-calibrate"}
     hydra = {f"{a}:{o}" for a, o, _ in HYDRA_CASES}
-    for name, (app, args, _, status, _) in _cli_cases("{tmp}").items():
+    for app, args, _, status, _ in _cli_cases("{tmp}").values():
         if status != 2:
             continue  # HYDRA_FULL_ERROR: a developer's traceback, not a refusal
         key = " ".join(args)

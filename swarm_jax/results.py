@@ -136,6 +136,23 @@ def merge_shards(path: Path, write: bool = True, allow_partial: bool = False) ->
     return df
 
 
+#: The columns every study's table has (what the reports read): a table without one of
+#: them is no study's table.
+REQUIRED_COLUMNS: tuple[str, ...] = (
+    "reading", "variant", "point", "scenario.name", "reached", "collisions", "nonfinite",
+    "stalled", "formation_error", "time_to_target", "min_pair_distance",
+)
+
+
+def _study_table(df: pd.DataFrame, path: Path) -> pd.DataFrame:
+    """``df`` if it is a study's table, else :class:`StudyError` naming ``path``."""
+    lacking = [c for c in REQUIRED_COLUMNS if c not in df.columns]
+    if lacking:
+        raise StudyError(f"{path} is not a study's results table: it lacks the columns "
+                         f"{lacking[:5]}{' ...' if len(lacking) > 5 else ''}")
+    return df
+
+
 def load(path, allow_partial: bool = False) -> pd.DataFrame:
     """The results table (one row per variant) of a study, as a pandas DataFrame.
 
@@ -152,11 +169,12 @@ def load(path, allow_partial: bool = False) -> pd.DataFrame:
     if path.is_file():
         if path.suffix != ".parquet":
             raise StudyError(f"{path} is neither a study directory nor a .parquet file")
-        return read_parquet_bytes(path.read_bytes(), path)
+        return _study_table(read_parquet_bytes(path.read_bytes(), path), path)
     if (path / MANIFEST).exists():
         return collect(path, allow_partial)
     if not shard_dirs(path) and (path / RESULTS).is_file():
-        return read_parquet_bytes((path / RESULTS).read_bytes(), path / RESULTS)
+        return _study_table(read_parquet_bytes((path / RESULTS).read_bytes(), path / RESULTS),
+                            path / RESULTS)
     return merge_shards(path, write=False, allow_partial=allow_partial)
 
 
@@ -216,6 +234,8 @@ def summarize(df: pd.DataFrame) -> pd.DataFrame:
 
 def best_points(summary: pd.DataFrame, k: int = 5) -> pd.DataFrame:
     """Highest escape rate first, then lowest mean formation error."""
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        raise StudyError(f"best_points: k (rows) must be a positive integer, got {k!r}")
     return summary.sort_values(["escape_rate", "formation_error_mean"],
                                ascending=[False, True], na_position="last").head(k)
 

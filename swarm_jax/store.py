@@ -144,17 +144,52 @@ def trajectory_dataset(scn: Scenario, traj: Trajectory, *, metrics=None, params=
     return ds
 
 
+def checksum_path(path) -> Path:
+    """Where the SHA-256 of a stored run lives: ``trajectory.nc.sha256`` beside it."""
+    path = Path(path)
+    return path.with_name(path.name + ".sha256")
+
+
 def write(ds, path) -> Path:
-    """Write ``ds`` to ``path`` as NetCDF, atomically (a temporary file, then a rename)."""
+    """Write ``ds`` to ``path`` as NetCDF, atomically (a temporary file, then a rename), and
+    its SHA-256 beside it (:func:`checksum_path`), which :func:`read` verifies: a truncated or
+    bit-flipped run is refused, as a study's chunks are."""
+    import hashlib
+
+    from swarm_jax.sweep import atomic_write_bytes
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
         ds.to_netcdf(tmp, engine=ENGINE)
+        digest = hashlib.sha256(tmp.read_bytes()).hexdigest()
+        # the checksum first: a run whose file is there has its checksum (an old checksum
+        # beside a new file would refuse the new file, never accept a wrong one)
+        atomic_write_bytes(checksum_path(path), f"{digest}  {path.name}\n".encode())
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+def _verify(path: Path, data: bytes) -> None:
+    """Refuse ``data`` (the bytes of ``path``) unless they match the checksum beside them."""
+    import hashlib
+
+    sums = checksum_path(path)
+    try:
+        line = sums.read_text().split()
+    except FileNotFoundError:
+        raise StoreError(f"{path} has no checksum ({sums.name} is missing): a stored run is "
+                         "written with one; rerun it to store it again") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise StoreError(f"{sums} is damaged: not a readable checksum ({e})") from None
+    if not line or len(line[0]) != 64:
+        raise StoreError(f"{sums} is damaged: expected a SHA-256 and the file name")
+    if hashlib.sha256(data).hexdigest() != line[0]:
+        raise StoreError(f"{path} is damaged: it does not match its checksum in {sums.name} "
+                         f"(truncated or changed since it was written)")
 
 
 def read(path):
@@ -170,12 +205,19 @@ def read(path):
     if not path.is_file():
         raise StoreError(f"{path} does not exist (a run of swarm-sim with sim.record_every > 0 "
                          "stores its trajectory there)")
+    import io
+
+    data = path.read_bytes()
+    if checksum_path(path).exists():  # verified before anything parses the bytes
+        _verify(path, data)
     try:
-        with xr.open_dataset(path, engine=ENGINE, decode_timedelta=False) as ds:
+        with xr.open_dataset(io.BytesIO(data), engine=ENGINE, decode_timedelta=False) as ds:
             ds = ds.load()
-    except (OSError, ValueError, TypeError) as e:
+    except (OSError, ValueError, TypeError, IndexError, KeyError, EOFError, MemoryError,
+            OverflowError) as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise StoreError(f"{path} is not a readable NetCDF file ({first})") from None
+    _verify(path, data)  # a readable file without its checksum is refused too
     need = [*_STATE.values(), *(v for v, _ in SCENARIO_VARIABLES.values())]
     lacking = [v for v in need if v not in ds.variables]
     if lacking:

@@ -226,6 +226,24 @@ def _damaged(path: Path, what: str) -> StudyError:
     return StudyError(f"{path} is damaged: {what}")
 
 
+#: The most rows a study's table may have: at about :data:`ROW_BYTES` a row (some 60 columns
+#: of 8 bytes, and pandas' copies), 2^27 rows are some 64 GiB in memory.
+MAX_STUDY_ROWS = 2 ** 27
+ROW_BYTES = 512
+
+
+def study_size_problem(n_points: int, n_scenarios: int, n_readings: int) -> str | None:
+    """Why a study of this shape is too large to hold (its table's estimated memory), or
+    ``None``: checked from the numbers alone, before anything of that size is allocated."""
+    rows = n_points * n_scenarios * n_readings
+    if rows <= MAX_STUDY_ROWS:
+        return None
+    return (f"{n_points} points x {n_scenarios} scenarios x {n_readings} readings = {rows} "
+            f"variants, whose table would take about {rows * ROW_BYTES / 2 ** 30:.3g} GiB, "
+            f"above the {MAX_STUDY_ROWS} rows ({MAX_STUDY_ROWS * ROW_BYTES / 2 ** 30:.3g} GiB) "
+            "a study may hold")
+
+
 def _check_manifest(m, path: Path) -> dict:
     """``m`` if it has the structure :func:`run_study` writes, else a :class:`StudyError`."""
     if not isinstance(m, dict):
@@ -252,6 +270,9 @@ def _check_manifest(m, path: Path) -> dict:
     readings = need(m, "readings", list)
     if not readings or not all(isinstance(r, str) for r in readings):
         raise _damaged(path, "'readings' must be a non-empty list of names")
+    too_large = study_size_problem(m["n_points"], m["n_scenarios"], len(readings))
+    if too_large:
+        raise _damaged(path, too_large)
     need(m, "complete", bool)
     need(m, "timing", list)
     for name, rec in need(m, "chunks", dict).items():
@@ -770,6 +791,9 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
     n_points = len(next(iter(points.values()))) if points else 1
     n_s = study.scenarios.size
     n_var = n_points * n_s
+    too_large = study_size_problem(n_points, n_s, len(study.readings))
+    if too_large:
+        raise StudyError(f"study {study.name}: {too_large}; narrow the space or split it")
     C = execution.chunk_size
     devices = tuple(jax.local_devices())
     n_dev = len(devices)

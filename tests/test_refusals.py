@@ -905,6 +905,169 @@ def test_an_empty_output_directory_writes_nothing_where_the_command_ran(cli_resu
 
 
 # ------------------------------------------------------------------------------------------
+# 8. stored files: runs (trajectory.nc and its checksum), tables, manifests, swarm-report
+
+def _stored_run(path):
+    """A stored run of a small scene and a made-up trajectory (the store only moves arrays)."""
+    from swarm_jax import store
+    from swarm_jax.rollout import Trajectory
+
+    scn = sj.from_points(ROBOTS, [(50.0, 50.0)], (100.0, 100.0))
+    rng = np.random.default_rng(0)
+    traj = Trajectory(*(rng.standard_normal((6, 4)).astype(np.float32) if k != "t" else
+                        np.arange(1, 7, dtype=np.float32) for k in ("t", "px", "py", "vx", "vy")))
+    return store.write(store.trajectory_dataset(scn, traj, title="t", config="a: 1"), path)
+
+
+def _flip(offset):
+    def damage(data):
+        b = bytearray(data)
+        b[offset] ^= 0x10
+        return bytes(b)
+    return damage
+
+
+RUN_DAMAGE = {
+    "truncated to 0 bytes": (lambda d: b"", "does not match its checksum"),
+    "truncated to 10 bytes": (lambda d: d[:10], "does not match its checksum"),
+    "truncated by half": (lambda d: d[: len(d) // 2], "does not match its checksum"),
+    "last byte cut": (lambda d: d[:-1], "does not match its checksum"),
+    "a byte appended": (lambda d: d + b"\x00", "does not match its checksum"),
+    "magic flipped": (_flip(0), "does not match its checksum"),
+    "header flipped": (_flip(40), "does not match its checksum"),
+    "attribute text flipped": (lambda d: d.replace(b"a: 1", b"a: 7"),
+                               "does not match its checksum"),
+    "data flipped": (_flip(-3), "does not match its checksum"),
+    "data in the middle flipped": (lambda d: _flip(len(d) * 3 // 4)(d),
+                                   "does not match its checksum"),
+}
+SUMS_DAMAGE = {
+    "checksum missing": (None, "has no checksum (trajectory.nc.sha256 is missing)"),
+    "checksum empty": (b"", "expected a SHA-256 and the file name"),
+    "checksum short": (b"abc  trajectory.nc\n", "expected a SHA-256 and the file name"),
+    "checksum of another file": (b"0" * 64 + b"  trajectory.nc\n", "does not match its "
+                                                                    "checksum"),
+    "checksum not text": (b"\xff\xfe" * 40, "not a readable checksum"),
+}
+
+
+@pytest.mark.parametrize("name", list(RUN_DAMAGE) + list(SUMS_DAMAGE))
+def test_a_damaged_stored_run_is_refused_naming_the_file(tmp_path, name):
+    from swarm_jax import store
+
+    path = _stored_run(tmp_path / "trajectory.nc")
+    store.read(tmp_path)  # the stored run reads back
+    sums = store.checksum_path(path)
+    if name in RUN_DAMAGE:
+        damage, message = RUN_DAMAGE[name]
+        path.write_bytes(damage(path.read_bytes()))
+        where = path
+    else:
+        data, message = SUMS_DAMAGE[name]
+        sums.unlink() if data is None else sums.write_bytes(data)
+        where = sums if "readable checksum" in message or "SHA-256" in message else path
+    with pytest.raises(store.StoreError, match="^" + re.escape(f"{where}")) as info:
+        store.read(tmp_path)
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def _foreign(tmp_path, df, name="results.parquet"):
+    import pandas as pd
+
+    path = tmp_path / name
+    pd.DataFrame(df).to_parquet(path)
+    return path
+
+
+TABLE_CASES = {
+    "one foreign column": ({"a": [1, 2]}, "lacks the columns ['reading', 'variant', 'point', "
+                                          "'scenario.name', 'reached'] ..."),
+    "no column": ({}, "lacks the columns ['reading', 'variant'"),
+    "no reading": ({"variant": [0], "point": [0], "scenario.name": ["x"], "reached": [True],
+                    "collisions": [0], "nonfinite": [False], "stalled": [False],
+                    "formation_error": [0.0], "time_to_target": [1.0],
+                    "min_pair_distance": [3.0]}, "lacks the columns ['reading']"),
+    "metrics only": ({"reached": [True], "collisions": [0]}, "lacks the columns ['reading', "),
+    "a study's labels without metrics": ({"reading": ["a"], "variant": [0], "point": [0],
+                                          "scenario.name": ["x"]},
+                                         "lacks the columns ['reached', 'collisions'"),
+}
+
+
+@pytest.mark.parametrize("name", TABLE_CASES)
+@pytest.mark.parametrize("given", ["file", "directory"])
+def test_a_foreign_results_table_is_refused_naming_the_file(tmp_path, name, given):
+    from swarm_jax import results as R
+
+    df, message = TABLE_CASES[name]
+    path = _foreign(tmp_path, df)
+    _raises(lambda: R.load(path if given == "file" else tmp_path),
+            f"{path} is not a study's results table: it {message}")
+
+
+def _manifest(**change) -> bytes:
+    import json
+
+    m = {"study": "s", "study_id": "0123456789abcdef", "shard": {"count": 1, "index": 0},
+         "execution": {"chunk_size": 64}, "n_points": 1, "n_scenarios": 1,
+         "readings": ["paper_calibrated"], "complete": True, "timing": [], "chunks": {}}
+    return json.dumps({**m, **change}).encode()
+
+
+MANIFEST_SIZE_CASES = [
+    (dict(n_points=10 ** 9), "1000000000 points x 1 scenarios x 1 readings = 1000000000 "
+                             "variants, whose table would take about 477 GiB"),
+    (dict(n_scenarios=10 ** 12), "1 points x 1000000000000 scenarios x 1 readings"),
+    (dict(n_points=2 ** 14, n_scenarios=2 ** 14), "16384 points x 16384 scenarios"),
+    (dict(n_points=10 ** 6, readings=[f"r{i}" for i in range(200)]),
+     "1000000 points x 1 scenarios x 200 readings"),
+    (dict(n_points=10 ** 30), "1000000000000000000000000000000 points"),
+    (dict(n_points=0), "n_points and n_scenarios must be >= 1"),
+    (dict(n_points=-5), "n_points and n_scenarios must be >= 1"),
+    (dict(n_points=1.5), "'n_points' has the wrong type (float)"),
+    (dict(n_points="1e9"), "'n_points' has the wrong type (str)"),
+    (dict(n_scenarios=True), "'n_scenarios' has the wrong type (bool)"),
+]
+
+
+@pytest.mark.parametrize("change, message", MANIFEST_SIZE_CASES,
+                         ids=[m[:40] for _, m in MANIFEST_SIZE_CASES])
+def test_a_manifest_of_an_absurd_size_is_refused_before_allocating(tmp_path, change, message):
+    from swarm_jax import results as R
+    from swarm_jax.sweep import read_manifest
+
+    (tmp_path / "manifest.json").write_bytes(_manifest(**change))
+    _raises(lambda: read_manifest(tmp_path), f"{tmp_path / 'manifest.json'} is damaged: "
+                                             f"{message}")
+    _raises(lambda: R.load(tmp_path), f"{tmp_path / 'manifest.json'} is damaged")
+
+
+REPORT_CASES = [(["--best", "-3"], "error: --best must be >= 1 (rows of best points), got -3"),
+                (["--best", "0"], "error: --best must be >= 1 (rows of best points), got 0"),
+                (["--best", "-1000000000000"], "error: --best must be >= 1")]
+
+
+@pytest.mark.parametrize("args, message", REPORT_CASES, ids=[" ".join(a) for a, _ in REPORT_CASES])
+def test_swarm_report_refuses_a_non_positive_best(tmp_path, args, message, capsys):
+    from swarm_jax.cli import report
+
+    assert report.main([str(tmp_path), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(message) and err.count("\n") == 1, err
+
+
+@pytest.mark.parametrize("k", [0, -3, 2.5, True, "5"])
+def test_best_points_takes_a_positive_row_count(k):
+    import pandas as pd
+
+    from swarm_jax import results as R
+
+    summary = pd.DataFrame({"escape_rate": [1.0, 0.5], "formation_error_mean": [0.1, 0.2]})
+    assert len(R.best_points(summary, 1)) == 1
+    _raises(lambda: R.best_points(summary, k), "best_points: k (rows) must be a positive")
+
+
+# ------------------------------------------------------------------------------------------
 # 9. the count: distinct refused inputs, as docs/refusals.md states it
 
 def _distinct_cases() -> set[tuple[str, str]]:
@@ -929,6 +1092,11 @@ def _distinct_cases() -> set[tuple[str, str]]:
     add("swarm-sim", [o for o, _ in MAP_CASES])
     add("maps.make_batch (occupancy)", [repr(sorted(b.items())) for b, _ in OCCUPANCY_CASES])
     add("map file", list(MAP_FILE_CASES))
+    add("trajectory.nc", list(RUN_DAMAGE) + list(SUMS_DAMAGE))
+    add("results.parquet", [f"{n} ({g})" for n in TABLE_CASES for g in ("file", "directory")])
+    add("manifest.json", [repr(sorted(c.items())) for c, _ in MANIFEST_SIZE_CASES])
+    add("swarm-report", [" ".join(a) for a, _ in REPORT_CASES])
+    add("best_points", [repr(k) for k in (0, -3, 2.5, True, "5")])
     add("hydra.run.dir", EMPTY_DIR_CASES)
     add("sweep.space.constraints", [t for t, _ in CONDITION_CASES])
     add("swarm-replay --where", [t for t, _ in WHERE_CASES])

@@ -30,6 +30,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="report an incomplete study's chunks instead of refusing it")
     add_version_flag(ap, "swarm-report")
     args = ap.parse_args(argv)
+    if args.best < 1:
+        print(f"error: --best must be >= 1 (rows of best points), got {args.best}",
+              file=sys.stderr)
+        return 2
     from swarm_jax import results as R
 
     try:

@@ -12,8 +12,22 @@ SEED_LIMIT = 2 ** 63
 
 def check_seed(key: str, value) -> int:
     """``value`` as a seed, or :class:`SwarmJaxError` naming ``key``."""
-    if isinstance(value, bool) or not isinstance(value, int):
+    import numbers
+
+    import numpy as np
+
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
         raise SwarmJaxError(f"{key} must be an integer seed, got {value!r}")
-    if not 0 <= value < SEED_LIMIT:
+    if not 0 <= int(value) < SEED_LIMIT:
         raise SwarmJaxError(f"{key} must be in [0, 2^63), got {value}")
+    return int(value)
+
+
+def check_type(name: str, value, cls, hint: str = ""):
+    """``value`` if it is a ``cls``, else :class:`SwarmJaxError` naming the argument (a string
+    where a ``Scenario`` belongs would otherwise fail deep inside with an AttributeError)."""
+    if not isinstance(value, cls):
+        got = type(value).__name__
+        shown = f" {value!r}"[:60] if isinstance(value, str | int | float) else ""
+        raise SwarmJaxError(f"{name} must be a swarm_jax.{cls.__name__}{hint}, got {got}{shown}")
     return value

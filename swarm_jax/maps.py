@@ -43,6 +43,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swarm_jax import scenarios as S
+from swarm_jax.errors import SwarmJaxError
 
 MapFamily = Literal["maze", "forest", "corridor", "occupancy"]
 MAP_FAMILIES: tuple[str, ...] = MapFamily.__args__
@@ -77,47 +78,48 @@ class MapSpec:
 
     def __post_init__(self):
         if self.family not in MAP_FAMILIES:
-            raise ValueError(f"scenario.family must be one of {list(MAP_FAMILIES)}, "
+            raise SwarmJaxError(f"scenario.family must be one of {list(MAP_FAMILIES)}, "
                              f"got {self.family!r}")
         if self.rotation not in S.Rotation.__args__:
-            raise ValueError(f"scenario.rotation must be cw, ccw or random, got {self.rotation!r}")
+            raise SwarmJaxError(f"scenario.rotation must be cw, ccw or random, "
+                                f"got {self.rotation!r}")
         if self.n_robots < 2:
-            raise ValueError(f"scenario.n_robots must be >= 2 (N >= 2), got {self.n_robots}")
+            raise SwarmJaxError(f"scenario.n_robots must be >= 2 (N >= 2), got {self.n_robots}")
         if self.n_obstacles < 0:
-            raise ValueError(f"scenario.n_obstacles must be >= 0, got {self.n_obstacles}")
+            raise SwarmJaxError(f"scenario.n_obstacles must be >= 0, got {self.n_obstacles}")
         for key in ("robot_spacing", "point_spacing", "maze_cell", "tree_spacing",
                     "corridor_width", "resolution"):
             v = getattr(self, key)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"scenario.{key} must be a finite number > 0, got {v}")
+                raise SwarmJaxError(f"scenario.{key} must be a finite number > 0, got {v}")
         for key in ("clearing", "max_turn_deg"):
             v = getattr(self, key)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"scenario.{key} must be a finite number >= 0, got {v}")
+                raise SwarmJaxError(f"scenario.{key} must be a finite number >= 0, got {v}")
         for key in ("size", "corridor_length", "origin", "start", "target"):
             v = getattr(self, key)
             if v is not None and not all(isinstance(x, int | float) and math.isfinite(x)
                                          for x in v):
-                raise ValueError(f"scenario.{key} must be finite numbers, got {list(v)}")
+                raise SwarmJaxError(f"scenario.{key} must be finite numbers, got {list(v)}")
         for key in ("maze_cells", "n_robots", "n_obstacles", "corridor_turns"):
             v = getattr(self, key)
             if any(isinstance(x, bool) or not isinstance(x, int)
                    for x in (v if isinstance(v, tuple) else (v,))):
-                raise ValueError(f"scenario.{key} must be integers, got {v!r}")
+                raise SwarmJaxError(f"scenario.{key} must be integers, got {v!r}")
         if min(self.size) <= 0 or min(self.maze_cells) < 1 or self.corridor_turns < 0:
-            raise ValueError("scenario.size must be > 0, scenario.maze_cells >= 1 and "
+            raise SwarmJaxError("scenario.size must be > 0, scenario.maze_cells >= 1 and "
                              "scenario.corridor_turns >= 0, got "
                              f"{self.size}, {self.maze_cells}, {self.corridor_turns}")
         lo, hi = self.corridor_length
         if not 0 < lo <= hi:
-            raise ValueError(f"scenario.corridor_length must be 0 < low <= high, got "
+            raise SwarmJaxError(f"scenario.corridor_length must be 0 < low <= high, got "
                              f"{self.corridor_length}")
         if not 0 <= self.occupied_thresh < 1:
-            raise ValueError(f"scenario.occupied_thresh must be in [0, 1), got "
+            raise SwarmJaxError(f"scenario.occupied_thresh must be in [0, 1), got "
                              f"{self.occupied_thresh}")
         if self.family == "occupancy" and (not self.image or self.start is None
                                            or self.target is None):
-            raise ValueError("scenario family 'occupancy' needs scenario.image, scenario.start "
+            raise SwarmJaxError("scenario family 'occupancy' needs scenario.image, scenario.start "
                              "and scenario.target")
 
 
@@ -265,7 +267,7 @@ def _lightness(im, path: Path) -> np.ndarray:
     if mode in _MODES_16BIT or (mode == "I" and im.format == "PPM"):
         # 16-bit grey (PNG, TIFF; PGM: scaled by Pillow from its maxval to 0..65535)
         return np.asarray(im, float) / 65535.0
-    raise ValueError(f"{path}: image mode {mode!r} ({im.format}) has no known range of "
+    raise SwarmJaxError(f"{path}: image mode {mode!r} ({im.format}) has no known range of "
                      "grey values: save the map as an 8- or 16-bit grey (or colour) PNG or PGM")
 
 
@@ -277,19 +279,19 @@ def _yaml_value(meta: dict, key: str, path: Path, kind: str):
     if kind == "flag":  # 0/1 or true/false, never a string ("0" would read as true)
         if isinstance(v, bool) or (isinstance(v, int) and v in (0, 1)):
             return bool(v)
-        raise ValueError(f"{path}: {key} must be 0, 1, true or false, got {v!r}")
+        raise SwarmJaxError(f"{path}: {key} must be 0, 1, true or false, got {v!r}")
     if kind == "origin":
         if not (isinstance(v, list) and len(v) in (2, 3) and all(real(x) and math.isfinite(x)
                                                                   for x in v)):
-            raise ValueError(f"{path}: {key} must be [x, y] or [x, y, yaw] of finite numbers, "
+            raise SwarmJaxError(f"{path}: {key} must be [x, y] or [x, y, yaw] of finite numbers, "
                              f"got {v!r}")
         return tuple(float(x) for x in v[:2])
     if not (real(v) and math.isfinite(v)):
-        raise ValueError(f"{path}: {key} must be a finite number, got {v!r}")
+        raise SwarmJaxError(f"{path}: {key} must be a finite number, got {v!r}")
     if kind == "positive" and not v > 0:
-        raise ValueError(f"{path}: {key} must be > 0, got {v!r}")
+        raise SwarmJaxError(f"{path}: {key} must be > 0, got {v!r}")
     if kind == "fraction" and not 0 <= v < 1:
-        raise ValueError(f"{path}: {key} must be in [0, 1), got {v!r}")
+        raise SwarmJaxError(f"{path}: {key} must be in [0, 1), got {v!r}")
     return float(v)
 
 
@@ -317,13 +319,13 @@ def read_occupancy(path: str | Path) -> dict:
         try:
             meta = yaml.safe_load(path.read_text())
         except FileNotFoundError:
-            raise ValueError(f"scenario.image: no such file {path}") from None
+            raise SwarmJaxError(f"scenario.image: no such file {path}") from None
         except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
             first = (str(e).strip().splitlines() or [type(e).__name__])[0]
-            raise ValueError(f"{path}: not a readable YAML file ({first})") from None
+            raise SwarmJaxError(f"{path}: not a readable YAML file ({first})") from None
         if not isinstance(meta, dict) or not isinstance(meta.get("image"), str) \
                 or not meta["image"]:
-            raise ValueError(f"{path}: an occupancy YAML must be a mapping with an 'image' "
+            raise SwarmJaxError(f"{path}: an occupancy YAML must be a mapping with an 'image' "
                              f"entry (a file name), got {meta!r:.80}")
         kinds = {"resolution": "positive", "origin": "origin", "negate": "flag",
                  "occupied_thresh": "fraction"}
@@ -332,7 +334,7 @@ def read_occupancy(path: str | Path) -> dict:
         image = Path(meta.pop("image"))
         path = image if image.is_absolute() else path.parent / image
     if not path.exists():
-        raise ValueError(f"scenario.image: no such file {path}")
+        raise SwarmJaxError(f"scenario.image: no such file {path}")
     try:
         with warnings.catch_warnings():
             # above Pillow's pixel limit it warns, above twice the limit it refuses: both here
@@ -340,16 +342,16 @@ def read_occupancy(path: str | Path) -> dict:
             with Image.open(path) as im:
                 w, h = im.size  # from the header: nothing decoded yet
                 if w * h > MAX_IMAGE_PIXELS:
-                    raise ValueError(
+                    raise SwarmJaxError(
                         f"{path}: an image of {w} x {h} pixels, above the {MAX_IMAGE_PIXELS} "
                         f"pixels a map may have (it would take about {_gib(w * h * 17)} to "
                         "read): downsample it and raise resolution")
                 im.load()
                 lightness = _lightness(im, path)
     except (Image.DecompressionBombWarning, Image.DecompressionBombError) as e:
-        raise ValueError(f"{path}: too large an image ({e})") from None
+        raise SwarmJaxError(f"{path}: too large an image ({e})") from None
     except (OSError, SyntaxError) as e:  # not an image, truncated, unreadable
-        raise ValueError(f"{path}: not a readable image ({type(e).__name__}: {e})") from None
+        raise SwarmJaxError(f"{path}: not a readable image ({type(e).__name__}: {e})") from None
     return {"lightness": lightness, **meta}
 
 
@@ -382,7 +384,7 @@ def _runs(mask: np.ndarray):
 def _scenario(robots, obstacles, target, c_or: float, n_obstacles: int) -> S.Scenario:
     m = len(obstacles)
     if n_obstacles and m > n_obstacles:
-        raise ValueError(f"scenario.n_obstacles ({n_obstacles}) is smaller than the map's "
+        raise SwarmJaxError(f"scenario.n_obstacles ({n_obstacles}) is smaller than the map's "
                          f"{m} obstacle points: raise it (or 0: as many as needed)")
     scn = S.from_points(robots, obstacles if m else [(0.0, 0.0)], target, rotation=c_or,
                         is_trap=True)
@@ -436,7 +438,7 @@ def make_map(key: jax.Array, spec: MapSpec) -> S.Scenario:
         room = spec.maze_cell if spec.family == "maze" else spec.corridor_width
         if side + 2 * spec.point_spacing > room:
             key = "maze_cell" if spec.family == "maze" else "corridor_width"
-            raise ValueError(f"scenario.{key} ({room:g}) cannot hold the start lattice of {n} "
+            raise SwarmJaxError(f"scenario.{key} ({room:g}) cannot hold the start lattice of {n} "
                              f"robots at robot_spacing {pitch:g} (side {side:g}): widen it "
                              "or start fewer robots")
     robots = np.asarray(S.lattice(n, pitch)) + start
@@ -498,14 +500,14 @@ def check_size(spec: MapSpec) -> None:
     the estimate and the keys, before anything is allocated."""
     need, why = build_bytes(spec)
     if need > MAP_MEMORY_LIMIT:
-        raise ValueError(f"scenario family {spec.family!r}: {why} asks for about {_gib(need)} "
+        raise SwarmJaxError(f"scenario family {spec.family!r}: {why} asks for about {_gib(need)} "
                          f"to build one map, above the limit of {_gib(MAP_MEMORY_LIMIT)} "
                          "(fewer, larger cells or points)")
     if spec.family == "forest":
         w, h = spec.size
         side = math.ceil(math.sqrt(spec.n_robots)) * spec.robot_spacing
         if side > h or 2 * spec.clearing + side > w:
-            raise ValueError(
+            raise SwarmJaxError(
                 f"scenario.n_robots ({spec.n_robots}) at scenario.robot_spacing "
                 f"{spec.robot_spacing:g} start in a lattice of side {side:g}, which does not "
                 f"fit the forest (scenario.size={list(spec.size)}, scenario.clearing="
@@ -526,21 +528,21 @@ def check_occupancy(spec: MapSpec, occupied: np.ndarray, res: float, origin, pat
 
     tx, ty = spec.target
     if not (x0 <= tx < x1 and y0 <= ty < y1):
-        raise ValueError(f"scenario.target {list(spec.target)} lies outside the map {path} "
+        raise SwarmJaxError(f"scenario.target {list(spec.target)} lies outside the map {path} "
                          f"(x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}))")
     if occupied[cell(tx, ty)]:
-        raise ValueError(f"scenario.target {list(spec.target)} lies inside an obstacle of the "
+        raise SwarmJaxError(f"scenario.target {list(spec.target)} lies inside an obstacle of the "
                          f"map {path}")
     robots = np.asarray(S.lattice(spec.n_robots, spec.robot_spacing)) + np.asarray(spec.start)
     out = ((robots[:, 0] < x0) | (robots[:, 0] >= x1) | (robots[:, 1] < y0)
            | (robots[:, 1] >= y1))
     if out.any():
-        raise ValueError(f"scenario.start {list(spec.start)}: {int(out.sum())} of the "
+        raise SwarmJaxError(f"scenario.start {list(spec.start)}: {int(out.sum())} of the "
                          f"{spec.n_robots} robots of the start lattice lie outside the map "
                          f"{path} (x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}))")
     inside = occupied[cell(robots[:, 0], robots[:, 1])]
     if inside.any():
-        raise ValueError(f"scenario.start {list(spec.start)}: {int(inside.sum())} of the "
+        raise SwarmJaxError(f"scenario.start {list(spec.start)}: {int(inside.sum())} of the "
                          f"{spec.n_robots} robots of the start lattice lie inside obstacles of "
                          f"the map {path}")
 
@@ -550,7 +552,7 @@ def make_batch(spec: MapSpec, seed: int, count: int) -> S.Scenario:
     to a common obstacle count (leaves ``(count, ...)``). A map too large to build, or one
     whose swarm would start outside it, is refused first (:func:`check_size`)."""
     if count < 1:
-        raise ValueError(f"scenario.count must be >= 1, got {count}")
+        raise SwarmJaxError(f"scenario.count must be >= 1, got {count}")
     check_size(spec)
     base = jax.random.PRNGKey(seed)
     return S.stack([make_map(jax.random.fold_in(base, i), spec) for i in range(count)])

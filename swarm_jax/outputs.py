@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from swarm_jax import plots
+from swarm_jax import files, plots
 from swarm_jax import results as R
 from swarm_jax.sweep import RESULTS, atomic_write_bytes, parquet_bytes
 
@@ -28,5 +28,5 @@ def write_outputs(out_dir: Path, df: pd.DataFrame, title: str = "") -> dict:
                "best": json.loads(R.best_points(summary).to_json(orient="records"))}
     atomic_write_bytes(out_dir / "summary.json", (json.dumps(payload, indent=2) + "\n").encode())
     fig = plots.plot_sweep_heatmap(R.with_success(df), summary, R.swept_columns(df), title=title)
-    fig.savefig(out_dir / "heatmap.png", bbox_inches="tight")
+    files.write_figure(fig, out_dir / "heatmap.png", bbox_inches="tight")
     return payload

@@ -21,6 +21,8 @@ from typing import Literal
 import jax
 import jax.numpy as jnp
 
+from swarm_jax.errors import SwarmJaxError
+
 
 def _pytree_dataclass(cls):
     """Frozen dataclass registered as a pytree whose fields are all data leaves."""
@@ -158,7 +160,7 @@ PARAM_NAMES: tuple[str, ...] = tuple(flat_params(Params()))
 def _check_choice(key: str, value, literal) -> None:
     choices = literal.__args__
     if value not in choices:
-        raise ValueError(f"{key} must be one of {list(choices)}, got {value!r}")
+        raise SwarmJaxError(f"{key} must be one of {list(choices)}, got {value!r}")
 
 
 ObstacleSum = Literal["sum", "mean", "own"]
@@ -199,7 +201,7 @@ class ModelOptions:
     def __post_init__(self):
         _check_choice("model.obstacle_sum", self.obstacle_sum, ObstacleSum)
         if self.obstacle_damping_sign not in (1, -1):
-            raise ValueError(
+            raise SwarmJaxError(
                 f"model.obstacle_damping_sign must be +1 or -1, got {self.obstacle_damping_sign!r}"
             )
         _check_choice("model.rotation_gain_force", self.rotation_gain_force, RotationGainForce)
@@ -274,7 +276,7 @@ class Capacities:
         for f in fields(self):
             v = getattr(self, f.name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"sim.capacities.{f.name} must be a positive integer, "
+                raise SwarmJaxError(f"sim.capacities.{f.name} must be a positive integer, "
                                  f"got {v!r}")
 
 
@@ -303,26 +305,26 @@ class SimOptions:
         for key in ("n_steps", "metric_every"):
             v = getattr(self, key)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"sim.{key} must be a positive integer, got {v!r}")
+                raise SwarmJaxError(f"sim.{key} must be a positive integer, got {v!r}")
         _check_choice("sim.integrator", self.integrator, Integrator)
         if self.n_steps % self.metric_every:
-            raise ValueError(f"sim.n_steps ({self.n_steps}) must be a multiple of "
+            raise SwarmJaxError(f"sim.n_steps ({self.n_steps}) must be a multiple of "
                              f"sim.metric_every ({self.metric_every})")
         if not isinstance(self.record_every, int) or self.record_every < 0:
-            raise ValueError(f"sim.record_every must be >= 0, got {self.record_every!r}")
+            raise SwarmJaxError(f"sim.record_every must be >= 0, got {self.record_every!r}")
         if self.record_every % self.metric_every:
-            raise ValueError(f"sim.record_every ({self.record_every}) must be a multiple of "
+            raise SwarmJaxError(f"sim.record_every ({self.record_every}) must be a multiple of "
                              f"sim.metric_every ({self.metric_every})")
         if self.record_every > self.n_steps:  # no step would be recorded
-            raise ValueError(f"sim.record_every ({self.record_every}) must be <= sim.n_steps "
+            raise SwarmJaxError(f"sim.record_every ({self.record_every}) must be <= sim.n_steps "
                              f"({self.n_steps})")
         _check_choice("sim.neighbours", self.neighbours, Neighbours)
         skin = self.neighbour_skin
         if (isinstance(skin, bool) or not isinstance(skin, (int, float))
                 or not math.isfinite(skin) or skin <= 0):
-            raise ValueError(f"sim.neighbour_skin must be a finite number > 0, got {skin!r}")
+            raise SwarmJaxError(f"sim.neighbour_skin must be a finite number > 0, got {skin!r}")
         if self.capacities is not None and not isinstance(self.capacities, Capacities):
-            raise ValueError(f"sim.capacities must be a Capacities or None, "
+            raise SwarmJaxError(f"sim.capacities must be a Capacities or None, "
                              f"got {self.capacities!r}")
 
 
@@ -462,7 +464,7 @@ def validate_params(params: Params, dtype=None) -> None:
         keys = [k for k in flat if message.startswith(k) or f" {k}" in message]
         shown = ", ".join(
             f"{k}={_offending(np.asarray(flat[k], float), bad)}" for k in dict.fromkeys(keys))
-        raise ValueError(f"{message}, got {shown}")
+        raise SwarmJaxError(f"{message}, got {shown}")
 
 
 def _check_leaves(params) -> None:
@@ -471,17 +473,17 @@ def _check_leaves(params) -> None:
     import numpy as np
 
     if not isinstance(params, Params):
-        raise ValueError(f"params must be a swarm_jax.Params, got {type(params).__name__}")
+        raise SwarmJaxError(f"params must be a swarm_jax.Params, got {type(params).__name__}")
     for group, cls in (("gains", Gains), ("sim", SimParams), ("metric", MetricParams)):
         if not isinstance(getattr(params, group), cls):
-            raise ValueError(f"params.{group} must be a swarm_jax.{cls.__name__}, got "
+            raise SwarmJaxError(f"params.{group} must be a swarm_jax.{cls.__name__}, got "
                              f"{type(getattr(params, group)).__name__}")
     for k, v in flat_params(params).items():
         if isinstance(v, str | bytes | bool) or v is None:
-            raise ValueError(f"{k} must be a number, got {v!r}")
+            raise SwarmJaxError(f"{k} must be a number, got {v!r}")
         a = np.asarray(v)
         if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
-            raise ValueError(f"{k} must be a real number, got {v!r} ({a.dtype})")
+            raise SwarmJaxError(f"{k} must be a real number, got {v!r} ({a.dtype})")
 
 
 def _offending(v, bad):

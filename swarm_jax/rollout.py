@@ -37,6 +37,7 @@ from jax import lax
 from swarm_jax import metrics as M
 from swarm_jax import neighbours as N
 from swarm_jax.controller import Kinematics, World
+from swarm_jax.errors import SwarmJaxError, check_type
 from swarm_jax.params import DEFAULT_MODEL, ModelOptions, Params, SimOptions, as_arrays
 from swarm_jax.params import validate_params as _validate
 from swarm_jax.scenarios import Scenario, validate_scenario
@@ -121,8 +122,9 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
     and sized, which the drivers do (:func:`simulate`, the sweep engine, both through
     :func:`swarm_jax.neighbours.resolve`), so here it runs the dense path.
     """
+    check_arguments(model=model, sim=sim)
     if batching not in ("minor_axis", "vmap"):
-        raise ValueError(f"batching must be 'minor_axis' or 'vmap', got {batching!r}")
+        raise SwarmJaxError(f"batching must be 'minor_axis' or 'vmap', got {batching!r}")
     step_fn = advance(model, sim.integrator)
     every = sim.metric_every
 
@@ -265,6 +267,17 @@ def _concrete(tree) -> bool:
     return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(tree))
 
 
+def check_arguments(params=None, scn=None, model=None, sim=None) -> None:
+    """Refuse an argument of the wrong kind (a string where a ``Scenario`` or a
+    ``ModelOptions`` belongs), naming it; ``None`` skips one."""
+    hint = " (from_points, make_scenario, paper_u_trap, ...)"
+    for name, value, cls, h in (("params", params, Params, ""), ("scenario", scn, Scenario, hint),
+                                ("model", model, ModelOptions, ""),
+                                ("sim", sim, SimOptions, "")):
+        if value is not None:
+            check_type(name, value, cls, h)
+
+
 def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
              sim: SimOptions | None = None, batching: str = "minor_axis"):
     """Jitted rollout of one scenario or a batch: ``(Metrics, Trajectory | None)``.
@@ -283,6 +296,7 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     """
     model = DEFAULT_MODEL if model is None else model
     sim = SimOptions() if sim is None else sim
+    check_arguments(params, scn, model, sim)
     concrete = _concrete((params, scn))
     if _concrete(scn):
         validate_scenario(scn)

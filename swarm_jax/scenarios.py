@@ -19,6 +19,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from swarm_jax.errors import SwarmJaxError, check_seed, check_type
+
 
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
@@ -72,9 +74,9 @@ def run_dtype(dtype=None) -> np.dtype:
     """``dtype`` as a NumPy float dtype; JAX's default float (float32 unless x64) for None."""
     d = np.dtype(jnp.result_type(float) if dtype is None else dtype)
     if d not in (np.float32, np.float64):
-        raise ValueError(f"dtype must be float32 or float64, got {d}")
+        raise SwarmJaxError(f"dtype must be float32 or float64, got {d}")
     if d == np.float64 and jnp.result_type(float) != jnp.float64:  # x64 off (here)
-        raise ValueError("dtype float64 needs JAX's 64-bit mode: "
+        raise SwarmJaxError("dtype float64 needs JAX's 64-bit mode: "
                          "jax.config.update('jax_enable_x64', True) first")
     return d
 
@@ -85,42 +87,57 @@ def check_coordinates(key: str, values, dtype, what: str = "coordinates") -> Non
     v = np.asarray(values, dtype=np.float64)
     if not np.isfinite(v).all():
         bad = v[~np.isfinite(v)][:3].tolist()
-        raise ValueError(f"{key} has non-finite {what}: {bad}")
+        raise SwarmJaxError(f"{key} has non-finite {what}: {bad}")
     limit = max_coordinate(dtype)
     if v.size and np.abs(v).max() > limit:
-        raise ValueError(
+        raise SwarmJaxError(
             f"{key} has {what} of magnitude {np.abs(v).max():.3g}, above the largest safe "
             f"magnitude in {np.dtype(dtype).name}, sqrt(finfo.max)/4 = {limit:.3g} (a squared "
             f"distance must not overflow); use sim.dtype=float64 or smaller units")
 
 
+def _refuse_booleans(key: str, value) -> None:
+    """A coordinate is a number: ``True`` would read as 1, silently."""
+    def walk(v):
+        if isinstance(v, bool | np.bool_):
+            return True
+        if isinstance(v, np.ndarray | jax.Array):
+            return np.dtype(v.dtype).kind == "b"
+        return isinstance(v, list | tuple) and any(walk(x) for x in v)
+
+    if walk(value):
+        raise SwarmJaxError(f"{key} must be numbers, not booleans, got {value!r:.80}")
+
+
 def _points(key: str, value, min_count: int, need: str = "") -> np.ndarray:
     """``value`` as a ``(k, 2)`` array of points, or a ``ValueError`` naming ``key`` and the
     shape it has; an empty list is ``(0, 2)``."""
+    _refuse_booleans(key, value)
     try:
         a = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"{key} must be a list of [x, y] points (shape (k, 2)) of numbers, "
+        raise SwarmJaxError(f"{key} must be a list of [x, y] points (shape (k, 2)) of numbers, "
                          f"got {value!r}") from None
     if a.ndim == 1 and a.size == 0:
         a = a.reshape(0, 2)
     if a.ndim != 2 or a.shape[1] != 2:
-        raise ValueError(f"{key} must be a list of [x, y] points (shape (k, 2)), got shape "
+        raise SwarmJaxError(f"{key} must be a list of [x, y] points (shape (k, 2)), got shape "
                          f"{a.shape}")
     if a.shape[0] < min_count:
-        raise ValueError(f"{key} needs {need or f'at least {min_count} points'}, got "
+        raise SwarmJaxError(f"{key} needs {need or f'at least {min_count} points'}, got "
                          f"{a.shape[0]}")
     return a
 
 
 def _vector(key: str, value) -> np.ndarray:
     """``value`` as one ``[x, y]`` (shape ``(2,)``), or a ``ValueError`` naming ``key``."""
+    _refuse_booleans(key, value)
     try:
         a = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"{key} must be one [x, y] of numbers, got {value!r}") from None
+        raise SwarmJaxError(f"{key} must be one [x, y] of numbers, got {value!r}") from None
     if a.shape != (2,):
-        raise ValueError(f"{key} must be one [x, y] (shape (2,)), got shape {a.shape}")
+        raise SwarmJaxError(f"{key} must be one [x, y] (shape (2,)), got shape {a.shape}")
     return a
 
 
@@ -154,17 +171,19 @@ def from_points(
     if obstacle_velocity is None:
         vel = np.zeros((m, 2))
     else:
+        _refuse_booleans("scenario.obstacle_velocity", obstacle_velocity)
         vel = np.asarray(obstacle_velocity, dtype=np.float64)
         if vel.shape == (2,):
             vel = np.broadcast_to(vel, (m, 2))
         elif vel.shape != (m, 2):
-            raise ValueError(f"scenario.obstacle_velocity must be one [vx, vy] or one per "
+            raise SwarmJaxError(f"scenario.obstacle_velocity must be one [vx, vy] or one per "
                              f"obstacle (shape ({m}, 2)), got shape {vel.shape}")
+    _refuse_booleans("scenario.rotation", rotation)
     rot = np.asarray(rotation, dtype=np.float64)
     if rot.ndim == 0:
         rot = np.full(m, float(rot))
     elif rot.shape != (m,):
-        raise ValueError(f"scenario.rotation must be one value or one per obstacle (shape "
+        raise SwarmJaxError(f"scenario.rotation must be one value or one per obstacle (shape "
                          f"({m},)), got shape {rot.shape}")
     for key, arr in [("scenario.robots", robots), ("scenario.obstacles", obstacles),
                      ("scenario.target", target)]:
@@ -172,7 +191,7 @@ def from_points(
     for key, arr in [("scenario.target_velocity", tv), ("scenario.obstacle_velocity", vel)]:
         check_coordinates(key, arr, f, "velocities")
     if not np.isin(rot, (-1.0, 1.0)).all():
-        raise ValueError(f"scenario.rotation must be +1 (cw) or -1 (ccw) per obstacle, got "
+        raise SwarmJaxError(f"scenario.rotation must be +1 (cw) or -1 (ccw) per obstacle, got "
                          f"{rot.tolist()}")
     omask = np.ones(m, bool)
     if m == 0:  # open space: one masked slot keeps the obstacle axis
@@ -202,33 +221,34 @@ def validate_scenario(scn: Scenario) -> None:
     :func:`max_coordinate` of its own dtype, or whose rotation directions are not +-1 where
     an obstacle is active, or that has no active robot (in any scenario of a batch). What
     :func:`swarm_jax.simulate` checks before compiling."""
+    check_type("scenario", scn, Scenario, " (from_points, make_scenario, paper_u_trap, ...)")
     f = scn.robot_x.dtype
     if not jnp.issubdtype(f, jnp.floating):
-        raise ValueError(f"scenario.robot_x must be a float array, got {f}")
+        raise SwarmJaxError(f"scenario.robot_x must be a float array, got {f}")
     f = run_dtype(f)
     rshape, oshape = np.shape(scn.robot_x), np.shape(scn.obstacle_x)
     if len(rshape) < 1 or rshape[-1] < 1:
-        raise ValueError(f"scenario.robot_x must have shape (*B, n), n >= 1, got {rshape}")
+        raise SwarmJaxError(f"scenario.robot_x must have shape (*B, n), n >= 1, got {rshape}")
     groups = {rshape: ("robot_x", "robot_y", "robot_mask"),
               oshape: ("obstacle_x", "obstacle_y", "obstacle_vx", "obstacle_vy",
                        "obstacle_mask", "rotation_dir")}
     for shape, names in groups.items():
         for name in names:
             if np.shape(getattr(scn, name)) != shape:
-                raise ValueError(f"scenario.{name} has shape {np.shape(getattr(scn, name))}, "
+                raise SwarmJaxError(f"scenario.{name} has shape {np.shape(getattr(scn, name))}, "
                                  f"but scenario.{names[0]} has shape {shape}")
     batch = rshape[:-1]
     for name in ("target_x", "target_y", "target_vx", "target_vy", "is_trap"):
         if np.shape(getattr(scn, name)) != batch:
-            raise ValueError(f"scenario.{name} has shape {np.shape(getattr(scn, name))}, "
+            raise SwarmJaxError(f"scenario.{name} has shape {np.shape(getattr(scn, name))}, "
                              f"but the scenario batch has shape {batch}")
     if oshape[:-1] != batch:
-        raise ValueError(f"scenario.obstacle_x has shape {oshape}, but the scenario batch has "
+        raise SwarmJaxError(f"scenario.obstacle_x has shape {oshape}, but the scenario batch has "
                          f"shape {batch}")
     empty = ~np.asarray(scn.robot_mask, bool).any(-1)
     if empty.any():
         at = "" if not batch else f" at batch index {np.argwhere(empty)[:3].tolist()}"
-        raise ValueError(f"scenario.robot_mask has no active robot{at}: an empty swarm is no "
+        raise SwarmJaxError(f"scenario.robot_mask has no active robot{at}: an empty swarm is no "
                          "scenario (it would reach its target vacuously)")
     for name in ("robot_x", "robot_y", "obstacle_x", "obstacle_y", "target_x", "target_y"):
         check_coordinates(f"scenario.{name}", np.asarray(getattr(scn, name)), f)
@@ -236,7 +256,7 @@ def validate_scenario(scn: Scenario) -> None:
         check_coordinates(f"scenario.{name}", np.asarray(getattr(scn, name)), f, "velocities")
     rot, omask = np.asarray(scn.rotation_dir), np.asarray(scn.obstacle_mask, bool)
     if not np.isin(rot[omask], (-1.0, 1.0)).all():
-        raise ValueError(f"scenario.rotation_dir must be +1 (cw) or -1 (ccw) for every active "
+        raise SwarmJaxError(f"scenario.rotation_dir must be +1 (cw) or -1 (ccw) for every active "
                          f"obstacle, got {np.unique(rot[omask])[:5].tolist()}")
 
 
@@ -313,31 +333,32 @@ class ScenarioSpec:
 
     def __post_init__(self):
         if self.family not in FAMILIES:
-            raise ValueError(
+            raise SwarmJaxError(
                 f"scenario.family must be one of {list(FAMILIES)}, got {self.family!r}")
         if self.rotation not in Rotation.__args__:
-            raise ValueError(f"scenario.rotation must be cw, ccw or random, got {self.rotation!r}")
+            raise SwarmJaxError(f"scenario.rotation must be cw, ccw or random, "
+                                f"got {self.rotation!r}")
         if self.n_robots < 2:
-            raise ValueError(f"scenario.n_robots must be >= 2 (N >= 2), got {self.n_robots}")
+            raise SwarmJaxError(f"scenario.n_robots must be >= 2 (N >= 2), got {self.n_robots}")
         if self.n_obstacles < 1:
-            raise ValueError(f"scenario.n_obstacles must be >= 1, got {self.n_obstacles}")
+            raise SwarmJaxError(f"scenario.n_obstacles must be >= 1, got {self.n_obstacles}")
         for key in ("position_jitter", "cluster_size", "clutter_box"):
             v = getattr(self, key)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"scenario.{key} must be a finite number >= 0, got {v!r}")
+                raise SwarmJaxError(f"scenario.{key} must be a finite number >= 0, got {v!r}")
         if self.cluster_size <= 0:
-            raise ValueError(f"scenario.cluster_size must be > 0, got {self.cluster_size}")
+            raise SwarmJaxError(f"scenario.cluster_size must be > 0, got {self.cluster_size}")
         if len(self.center) != 2 or not all(math.isfinite(c) for c in self.center):
-            raise ValueError(f"scenario.center must be a finite [x, y], got {list(self.center)}")
+            raise SwarmJaxError(f"scenario.center must be a finite [x, y], got {list(self.center)}")
         for f in fields(self):
             v = getattr(self, f.name)
             if isinstance(v, tuple) and f.name != "center":
                 lo, hi = v
                 if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
-                    raise ValueError(
+                    raise SwarmJaxError(
                         f"scenario.{f.name} must be a finite range low <= high, got {v}")
                 if f.name in ("mouth_width", "depth", "spacing", "start_distance") and lo <= 0:
-                    raise ValueError(f"scenario.{f.name} must be > 0, got {v}")
+                    raise SwarmJaxError(f"scenario.{f.name} must be > 0, got {v}")
 
 
 def _uniform(key, rng: tuple[float, float], shape=()):
@@ -389,7 +410,7 @@ def lattice(n: int, spacing: float) -> jax.Array:
     filled in turn, centred on 0. Shape ``(n, 2)``; the large scenes of :mod:`swarm_jax.maps`
     start their swarms this way."""
     if n < 1 or not (math.isfinite(spacing) and spacing > 0):
-        raise ValueError(f"a lattice needs n >= 1 robots and spacing > 0, got n={n}, "
+        raise SwarmJaxError(f"a lattice needs n >= 1 robots and spacing > 0, got n={n}, "
                          f"spacing={spacing}")
     cols = math.ceil(math.sqrt(n))
     i = np.arange(n)
@@ -449,8 +470,12 @@ def make_scenario(key: jax.Array, spec: ScenarioSpec) -> Scenario:
 
 def make_batch(spec: ScenarioSpec, seed: int, count: int) -> Scenario:
     """``count`` scenarios of one family; scenario ``i`` uses ``fold_in(PRNGKey(seed), i)``."""
+    check_type("spec", spec, ScenarioSpec)
+    check_seed("seed", seed)
+    if isinstance(count, bool) or not isinstance(count, int):
+        raise SwarmJaxError(f"count must be an integer, got {count!r}")
     if count < 1:
-        raise ValueError(f"scenario.count must be >= 1, got {count}")
+        raise SwarmJaxError(f"scenario.count must be >= 1, got {count}")
     keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(seed), i))(jnp.arange(count))
     return jax.jit(jax.vmap(lambda k: make_scenario(k, spec)))(keys)
 
@@ -464,9 +489,10 @@ def pad(scn: Scenario, n_robots: int, n_obstacles: int) -> Scenario:
 
     Padded robots sit at distinct far-away points (they never interact: masks exclude them).
     """
+    check_type("scenario", scn, Scenario)
     n, m = scn.n_robots, scn.n_obstacles
     if n_robots < n or n_obstacles < m:
-        raise ValueError(
+        raise SwarmJaxError(
             f"cannot pad ({n} robots, {m} obstacles) down to ({n_robots}, {n_obstacles})")
 
     def grow(x, k, fill):
@@ -492,6 +518,12 @@ def pad(scn: Scenario, n_robots: int, n_obstacles: int) -> Scenario:
 
 def stack(scenarios: list[Scenario]) -> Scenario:
     """Concatenate scenarios (single or batched) along a leading batch axis, padding to fit."""
+    if isinstance(scenarios, Scenario) or not isinstance(scenarios, list | tuple) \
+            or not scenarios:
+        raise SwarmJaxError(f"scenarios must be a non-empty list of swarm_jax.Scenario, got "
+                            f"{type(scenarios).__name__}")
+    for i, s in enumerate(scenarios):
+        check_type(f"scenarios[{i}]", s, Scenario)
     batched = [jax.tree_util.tree_map(lambda x: x[None], s) if s.robot_x.ndim == 1 else s
                for s in scenarios]
     n = max(s.n_robots for s in batched)
@@ -521,4 +553,5 @@ def batch_size(scn: Scenario) -> int:
 
 def take(scn: Scenario, i) -> Scenario:
     """Scenario(s) ``i`` of a batch."""
+    check_type("scenario", scn, Scenario)
     return jax.tree_util.tree_map(lambda x: x[i], scn)

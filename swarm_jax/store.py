@@ -156,21 +156,23 @@ def write(ds, path) -> Path:
     bit-flipped run is refused, as a study's chunks are."""
     import hashlib
 
-    from swarm_jax.sweep import atomic_write_bytes
+    from swarm_jax.files import write_bytes
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
         ds.to_netcdf(tmp, engine=ENGINE)
-        digest = hashlib.sha256(tmp.read_bytes()).hexdigest()
-        # the checksum first: a run whose file is there has its checksum (an old checksum
-        # beside a new file would refuse the new file, never accept a wrong one)
-        atomic_write_bytes(checksum_path(path), f"{digest}  {path.name}\n".encode())
-        os.replace(tmp, path)
+        data = tmp.read_bytes()
+    except OSError as e:  # a full disk or a read-only directory: named, nothing left
+        raise OSError(e.errno, e.strerror or str(e), str(path)) from None
     finally:
         tmp.unlink(missing_ok=True)
-    return path
+    # the checksum first: a run whose file is there has its checksum (an old checksum
+    # beside a new file would refuse the new file, never accept a wrong one)
+    write_bytes(checksum_path(path), f"{hashlib.sha256(data).hexdigest()}  {path.name}\n"
+                .encode())
+    return write_bytes(path, data)
 
 
 def _verify(path: Path, data: bytes) -> None:

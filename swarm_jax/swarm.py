@@ -43,6 +43,7 @@ from jax import lax
 from swarm_jax import neighbours as N
 from swarm_jax.controller import Kinematics, World, control_input
 from swarm_jax.dynamics import INTEGRATORS
+from swarm_jax.errors import SwarmJaxError, check_type
 from swarm_jax.neighbours import Near
 from swarm_jax.params import (
     DEFAULT_MODEL,
@@ -51,6 +52,7 @@ from swarm_jax.params import (
     Params,
     SimOptions,
     as_arrays,
+    validate_params,
 )
 from swarm_jax.scenarios import Scenario
 
@@ -91,6 +93,11 @@ def init(scn: Scenario, params: Params | None = None, sim: SimOptions | None = N
     """The swarm at ``t = 0``: at the scenario's start positions, at rest. With ``sim`` on the
     neighbour path (:func:`near_path`), also the lists at ``t = 0`` for ``params``
     (default ``Params()``), sized by ``sim.capacities``."""
+    check_type("scenario", scn, Scenario)
+    if params is not None:
+        check_type("params", params, Params)
+    if sim is not None:
+        check_type("sim", sim, SimOptions)
     p = lax.complex(scn.robot_x, scn.robot_y)
     state = State(p, jnp.zeros_like(p), jnp.zeros((), jnp.int32))
     if not near_path(sim, scn):
@@ -209,15 +216,25 @@ def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None
     (:func:`near_path`; ``None``: dense), its ``capacities`` and ``neighbour_skin`` size the
     lists; the state must then come from ``init(scn, params, sim)``.
     """
+    check_type("model", model, ModelOptions)
+    if sim is not None:
+        check_type("sim", sim, SimOptions)
+    if integrator is not None and integrator not in INTEGRATORS:
+        raise SwarmJaxError(f"integrator must be one of {list(INTEGRATORS)}, got {integrator!r}")
     if sim is not None and integrator is not None and integrator != sim.integrator:
-        raise ValueError(f"make_step got integrator={integrator!r} and sim.integrator="
-                         f"{sim.integrator!r}: give one of them")
+        raise SwarmJaxError(f"make_step got integrator={integrator!r} and sim.integrator="
+                            f"{sim.integrator!r}: give one of them")
     integrator = integrator or (sim.integrator if sim is not None else "semi_implicit_euler")
     if sim is not None:
         sim = dataclasses.replace(sim, integrator=integrator)
     advance_ = advance(model, integrator)
 
     def step(state: State, params: Params, scn: Scenario) -> State:
+        check_type("state", state, State, " (from swarm_jax.init)")
+        check_type("params", params, Params)
+        check_type("scenario", scn, Scenario)
+        if not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(params)):
+            validate_params(params, dtype=scn.robot_x.dtype)  # concrete: c1 < c2 and the rest
         params = as_arrays(params, scn.robot_x.dtype)
         k = Kinematics(minor(state.p), minor(state.v))
         if not near_path(sim, scn):

@@ -47,6 +47,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from swarm_jax import neighbours as N
 from swarm_jax import scenarios as S
 from swarm_jax.errors import SwarmJaxError
+from swarm_jax.files import write_bytes
 from swarm_jax.metrics import METRIC_NAMES
 from swarm_jax.params import (
     ModelOptions,
@@ -188,19 +189,9 @@ def make_chunk_fn(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...]) 
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that no reader ever sees a partial file."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    # the rename itself must survive a power cut, or a recorded chunk could vanish
-    fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+    """Write ``data`` to ``path`` so that no reader ever sees a partial file
+    (:func:`swarm_jax.files.write_bytes`)."""
+    write_bytes(path, data)
 
 
 def parquet_bytes(df: pd.DataFrame) -> bytes:

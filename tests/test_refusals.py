@@ -22,6 +22,7 @@ from swarm_jax import config as C
 from swarm_jax import rollout
 from swarm_jax import scenarios as S
 from swarm_jax.cli import refusal
+from swarm_jax.errors import SwarmJaxError
 from swarm_jax.params import SimOptions, replace_flat
 from swarm_jax.search.config import register_search_configs
 
@@ -155,6 +156,15 @@ POINT_CASES = [
     (dict(obstacle_velocity=[[1, 2], [3, 4]]), "scenario.obstacle_velocity must be one"),
     (dict(obstacle_velocity=[np.inf, 0]), "scenario.obstacle_velocity has non-finite"),
     (dict(dtype="float16"), "dtype must be float32 or float64, got float16"),
+    # booleans are no coordinates (True would read as 1)
+    (dict(robots=[[True, False], [1, 2]]), "scenario.robots must be numbers, not booleans"),
+    (dict(robots=np.ones((3, 2), bool)), "scenario.robots must be numbers, not booleans"),
+    (dict(robots=[[0, 0], [1, np.True_]]), "scenario.robots must be numbers, not booleans"),
+    (dict(obstacles=[[False, 0]]), "scenario.obstacles must be numbers, not booleans"),
+    (dict(target=[True, 1]), "scenario.target must be numbers, not booleans"),
+    (dict(rotation=True), "scenario.rotation must be numbers, not booleans"),
+    (dict(target_velocity=[True, 0]), "scenario.target_velocity must be numbers, not booleans"),
+    (dict(obstacle_velocity=[True, False]), "scenario.obstacle_velocity must be numbers, not"),
 ]
 
 
@@ -224,6 +234,161 @@ def test_simulate_refuses_before_compiling(make, message, monkeypatch):
     params, scn = make()
     _raises(lambda: sj.simulate(params, scn, sim=SimOptions(n_steps=10, metric_every=10)),
             message)
+
+
+# the rest of the public API: an argument of the wrong kind is named, not an AttributeError
+# deep inside; concrete parameters given to step obey the rules simulate applies
+
+def _state():
+    return sj.init(_scn())
+
+
+def _c(**flat):
+    return replace_flat(sj.Params(), **flat)
+
+
+API_CASES = [
+    ("simulate(scenario='paper_wall')", lambda: sj.simulate(sj.Params(), "paper_wall"),
+     "scenario must be a swarm_jax.Scenario (from_points, make_scenario, paper_u_trap, ...), "
+     "got str 'paper_wall'"),
+    ("simulate(scenario=dict)", lambda: sj.simulate(sj.Params(), {"robots": ROBOTS}),
+     "scenario must be a swarm_jax.Scenario"),
+    ("simulate(scenario=ScenarioSpec)", lambda: sj.simulate(sj.Params(), sj.ScenarioSpec()),
+     "scenario must be a swarm_jax.Scenario"),
+    ("simulate(model='paper_literal')", lambda: sj.simulate(sj.Params(), _scn(), "paper_literal"),
+     "model must be a swarm_jax.ModelOptions, got str 'paper_literal'"),
+    ("simulate(model=dict)", lambda: sj.simulate(sj.Params(), _scn(), {"obstacle_sum": "sum"}),
+     "model must be a swarm_jax.ModelOptions, got dict"),
+    ("simulate(sim='fast')", lambda: sj.simulate(sj.Params(), _scn(), sim="fast"),
+     "sim must be a swarm_jax.SimOptions, got str 'fast'"),
+    ("simulate(sim=dict)", lambda: sj.simulate(sj.Params(), _scn(), sim={"n_steps": 10}),
+     "sim must be a swarm_jax.SimOptions, got dict"),
+    ("simulate(params=dict)", lambda: sj.simulate({"gains.c1": 0.5}, _scn()),
+     "params must be a swarm_jax.Params, got dict"),
+    ("simulate(params=Gains)", lambda: sj.simulate(sj.Gains(), _scn()),
+     "params must be a swarm_jax.Params, got Gains"),
+    ("simulate(params=None)", lambda: sj.simulate(None, _scn()),
+     "params must be a swarm_jax.Params, got NoneType"),
+    ("make_rollout(model='x')", lambda: sj.make_rollout("paper_literal", SimOptions()),
+     "model must be a swarm_jax.ModelOptions"),
+    ("make_rollout(sim=5)", lambda: sj.make_rollout(sj.DEFAULT_MODEL, 5),
+     "sim must be a swarm_jax.SimOptions, got int 5"),
+    ("make_rollout(batching='rows')", lambda: sj.make_rollout(sj.DEFAULT_MODEL, SimOptions(),
+                                                             batching="rows"),
+     "batching must be 'minor_axis' or 'vmap', got 'rows'"),
+    ("make_step(model='x')", lambda: sj.make_step("paper_literal"),
+     "model must be a swarm_jax.ModelOptions"),
+    ("make_step(integrator='euler')", lambda: sj.make_step(integrator="euler"),
+     "integrator must be one of ['semi_implicit_euler', 'rk4'], got 'euler'"),
+    ("make_step(sim=5)", lambda: sj.make_step(sim=5), "sim must be a swarm_jax.SimOptions"),
+    ("make_step(rk4, sim euler)", lambda: sj.make_step(integrator="rk4", sim=SimOptions()),
+     "make_step got integrator='rk4' and sim.integrator='semi_implicit_euler'"),
+    ("step(c1 > c2)", lambda: sj.step(_state(), _c(**{"gains.c1": 3.0}), _scn()),
+     "gains.c1 must be < gains.c2 (eq. 20), got gains.c1=3.0, gains.c2=1.8"),
+    ("step(c1 = c2)", lambda: sj.step(_state(), _c(**{"gains.c1": 1.8}), _scn()),
+     "gains.c1 must be < gains.c2 (eq. 20)"),
+    ("step(c2 <= 0)", lambda: sj.step(_state(), _c(**{"gains.c2": -1.0}), _scn()),
+     "gains.c2 must be > 0 (eq. 20)"),
+    ("step(dt = 0)", lambda: sj.step(_state(), _c(**{"sim.dt": 0.0}), _scn()),
+     "sim.dt must be > 0"),
+    ("step(k_op nan)", lambda: sj.step(_state(), _c(**{"gains.k_op": np.nan}), _scn()),
+     "gains.k_op must be finite"),
+    ("step(r_alpha < r0)", lambda: sj.step(_state(), _c(**{"gains.r_alpha": 10.0}), _scn()),
+     "gains.r_alpha must be > gains.r0"),
+    ("step(k_op 1e39, float32)", lambda: sj.step(_state(), _c(**{"gains.k_op": 1e39}), _scn()),
+     "gains.k_op overflows float32"),
+    ("step(state='x')", lambda: sj.step("state", sj.Params(), _scn()),
+     "state must be a swarm_jax.State (from swarm_jax.init), got str 'state'"),
+    ("step(state=tuple)", lambda: sj.step(tuple(_state()), sj.Params(), _scn()),
+     "state must be a swarm_jax.State"),
+    ("step(params='x')", lambda: sj.step(_state(), "params", _scn()),
+     "params must be a swarm_jax.Params, got str 'params'"),
+    ("step(scenario='x')", lambda: sj.step(_state(), sj.Params(), "paper_wall"),
+     "scenario must be a swarm_jax.Scenario, got str 'paper_wall'"),
+    ("init(scenario='x')", lambda: sj.init("paper_wall"), "scenario must be a swarm_jax.Scenario"),
+    ("init(params='x')", lambda: sj.init(_scn(), "params"), "params must be a swarm_jax.Params"),
+    ("init(sim='cells')", lambda: sj.init(_scn(), sim="cells"),
+     "sim must be a swarm_jax.SimOptions, got str 'cells'"),
+    ("pad(scenario='x')", lambda: sj.pad("x", 4, 4), "scenario must be a swarm_jax.Scenario"),
+    ("pad(down)", lambda: sj.pad(_scn(), 2, 1), "cannot pad (4 robots, 2 obstacles) down to"),
+    ("stack([scn, 'x'])", lambda: sj.stack([_scn(), "x"]),
+     "scenarios[1] must be a swarm_jax.Scenario, got str 'x'"),
+    ("stack(scn)", lambda: sj.stack(_scn()), "scenarios must be a non-empty list of swarm_jax."
+                                            "Scenario, got Scenario"),
+    ("stack([])", lambda: sj.stack([]), "scenarios must be a non-empty list"),
+    ("stack('ab')", lambda: sj.stack("ab"), "scenarios must be a non-empty list"),
+    ("take(scenario='x')", lambda: sj.take("x", 0), "scenario must be a swarm_jax.Scenario"),
+    ("make_batch(spec='u_trap')", lambda: sj.make_batch("u_trap", 0, 2),
+     "spec must be a swarm_jax.ScenarioSpec, got str 'u_trap'"),
+    ("make_batch(seed=-1)", lambda: sj.make_batch(sj.ScenarioSpec(), -1, 2),
+     "seed must be in [0, 2^63), got -1"),
+    ("make_batch(seed=2^63)", lambda: sj.make_batch(sj.ScenarioSpec(), 2 ** 63, 2),
+     "seed must be in [0, 2^63)"),
+    ("make_batch(seed=0.5)", lambda: sj.make_batch(sj.ScenarioSpec(), 0.5, 2),
+     "seed must be an integer seed, got 0.5"),
+    ("make_batch(count=2.5)", lambda: sj.make_batch(sj.ScenarioSpec(), 0, 2.5),
+     "count must be an integer, got 2.5"),
+    ("make_batch(count=0)", lambda: sj.make_batch(sj.ScenarioSpec(), 0, 0),
+     "scenario.count must be >= 1, got 0"),
+    ("ScenarioSpec(family='maze')", lambda: sj.ScenarioSpec(family="maze"),
+     "scenario.family must be one of"),
+    ("ModelOptions(obstacle_sum='max')", lambda: sj.ModelOptions(obstacle_sum="max"),
+     "model.obstacle_sum must be one of ['sum', 'mean', 'own'], got 'max'"),
+    ("ModelOptions(rotation_gain_force='all')", lambda: sj.ModelOptions(
+        rotation_gain_force="all"), "model.rotation_gain_force must be one of"),
+    ("ModelOptions(link_kd='guess')", lambda: sj.ModelOptions(link_kd="guess"),
+     "model.link_kd must be one of"),
+    ("ModelOptions(obstacle_damping_sign=0)", lambda: sj.ModelOptions(obstacle_damping_sign=0),
+     "model.obstacle_damping_sign must be +1 or -1, got 0"),
+    ("SimOptions(n_steps=0)", lambda: SimOptions(n_steps=0),
+     "sim.n_steps must be a positive integer, got 0"),
+    ("SimOptions(n_steps=True)", lambda: SimOptions(n_steps=True),
+     "sim.n_steps must be a positive integer, got True"),
+    ("SimOptions(n_steps=1.5)", lambda: SimOptions(n_steps=1.5),
+     "sim.n_steps must be a positive integer, got 1.5"),
+    ("SimOptions(metric_every=-1)", lambda: SimOptions(metric_every=-1),
+     "sim.metric_every must be a positive integer"),
+    ("SimOptions(n_steps=105)", lambda: SimOptions(n_steps=105),
+     "sim.n_steps (105) must be a multiple of sim.metric_every (10)"),
+    ("SimOptions(record_every=-10)", lambda: SimOptions(record_every=-10),
+     "sim.record_every must be >= 0"),
+    ("SimOptions(record_every=15)", lambda: SimOptions(record_every=15),
+     "sim.record_every (15) must be a multiple of sim.metric_every (10)"),
+    ("SimOptions(record_every > n_steps)", lambda: SimOptions(n_steps=100, record_every=200),
+     "sim.record_every (200) must be <= sim.n_steps (100)"),
+    ("SimOptions(integrator='x')", lambda: SimOptions(integrator="leapfrog"),
+     "sim.integrator must be one of"),
+    ("SimOptions(neighbours='kd')", lambda: SimOptions(neighbours="kdtree"),
+     "sim.neighbours must be one of ['dense', 'cells', 'auto'], got 'kdtree'"),
+    ("SimOptions(neighbour_skin=0)", lambda: SimOptions(neighbour_skin=0.0),
+     "sim.neighbour_skin must be a finite number > 0, got 0.0"),
+    ("SimOptions(neighbour_skin=nan)", lambda: SimOptions(neighbour_skin=float("nan")),
+     "sim.neighbour_skin must be a finite number > 0"),
+    ("SimOptions(neighbour_skin=True)", lambda: SimOptions(neighbour_skin=True),
+     "sim.neighbour_skin must be a finite number > 0, got True"),
+    ("SimOptions(capacities='x')", lambda: SimOptions(capacities="big"),
+     "sim.capacities must be a Capacities or None"),
+    ("Capacities(0, ...)", lambda: sj.params.Capacities(0, 8, 8, 8),
+     "sim.capacities.obstacle_candidates must be a positive integer, got 0"),
+    ("Capacities(..., 2.5)", lambda: sj.params.Capacities(8, 8, 8, 2.5),
+     "sim.capacities.robot_slots must be a positive integer, got 2.5"),
+]
+
+
+@pytest.mark.parametrize("name", [n for n, _, _ in API_CASES])
+def test_the_python_api_names_the_argument(name):
+    _, call, message = next(c for c in API_CASES if c[0] == name)
+    with pytest.raises(SwarmJaxError, match="^" + re.escape(message)):
+        call()
+
+
+def test_step_takes_good_concrete_and_traced_params():
+    import jax
+
+    st, scn = _state(), _scn()
+    a = sj.step(st, sj.Params(), scn)
+    b = jax.jit(sj.step)(st, sj.Params(), scn)  # traced: validation is the caller's
+    assert int(a.i) == int(b.i) == 1 and np.array_equal(np.asarray(a.p), np.asarray(b.p))
 
 
 # ------------------------------------------------------------------------------------------
@@ -1068,6 +1233,99 @@ def test_best_points_takes_a_positive_row_count(k):
 
 
 # ------------------------------------------------------------------------------------------
+# 8b. a full disk or a read-only directory: every output written whole or not at all, the
+#     failure refused in one line naming the file (simulated in-process: the write fails)
+
+FAULTS = {"ENOSPC": "No space left on device", "EROFS": "Read-only file system",
+          "EDQUOT": "Disk quota exceeded", "EACCES": "Permission denied",
+          "EIO": "Input/output error"}
+
+
+def _fail_writes(monkeypatch, errno_name, after=0):
+    """Every write through swarm_jax.files fails with ``errno_name`` after ``after`` bytes (a
+    disk that fills up midway leaves a partial temporary file)."""
+    import errno
+
+    from swarm_jax import files
+
+    def write_all(f, data):
+        f.write(data[:after])
+        f.flush()
+        raise OSError(getattr(errno, errno_name), FAULTS[errno_name])
+
+    monkeypatch.setattr(files, "_write_all", write_all)
+
+
+def _left(d):
+    return sorted(p.name for p in d.rglob("*") if p.is_file())
+
+
+@pytest.mark.parametrize("fault", list(FAULTS))
+def test_a_failed_write_leaves_nothing_and_names_the_file(tmp_path, monkeypatch, fault):
+    from swarm_jax import files
+
+    (tmp_path / "old.json").write_text("the old file")
+    _fail_writes(monkeypatch, fault, after=3)
+    for name in ("metrics.json", "old.json"):
+        with pytest.raises(OSError) as info:
+            files.write_text(tmp_path / name, "{}")
+        assert refusal(info.value) == f"cannot use {tmp_path / name}: {FAULTS[fault]}"
+    assert _left(tmp_path) == ["old.json"]  # no 0-byte metrics.json, no temporary file
+    assert (tmp_path / "old.json").read_text() == "the old file"  # the old one whole
+
+
+def _study_table():
+    import pandas as pd
+
+    return pd.DataFrame({
+        "reading": ["a"] * 4, "variant": range(4), "point": [0, 0, 1, 1],
+        "scenario.name": ["s", "t"] * 2, "gains.c1": [0.1, 0.1, 0.5, 0.5],
+        "reached": [True, False, True, True], "collisions": [0, 0, 1, 0],
+        "nonfinite": [False] * 4, "stalled": [False] * 4, "formation_error": [1.0, 2, 3, 4],
+        "time_to_target": [10.0, np.nan, 12, 13], "min_pair_distance": [5.0, 6, 7, 8]})
+
+
+WRITERS = {
+    "swarm-sim metrics.json": (lambda d: __import__("swarm_jax.files").files.write_text(
+        d / "metrics.json", "{}"), "metrics.json"),
+    "trajectory.nc": (lambda d: _stored_run(d / "trajectory.nc"), "trajectory.nc.sha256"),
+    "manifest.json": (lambda d: __import__("swarm_jax.sweep").sweep.write_manifest(d, {}),
+                      "manifest.json"),
+    "a study's outputs": (lambda d: __import__("swarm_jax.outputs").outputs.write_outputs(
+        d, _study_table(), "t"), "results.parquet"),
+    "a figure": (lambda d: __import__("swarm_jax.files").files.write_figure(
+        __import__("matplotlib.pyplot").pyplot.figure(), d / "trajectory.png"),
+        "trajectory.png"),
+    "a csv table": (lambda d: __import__("swarm_jax.files").files.write_table(
+        _study_table(), d / "calibration.csv"), "calibration.csv"),
+}
+
+
+@pytest.mark.parametrize("fault", ["ENOSPC", "EROFS"])
+@pytest.mark.parametrize("writer", list(WRITERS))
+def test_every_writer_refuses_a_full_or_read_only_disk_in_one_line(tmp_path, monkeypatch,
+                                                                  writer, fault):
+    write, first = WRITERS[writer]
+    _fail_writes(monkeypatch, fault)
+    with pytest.raises(OSError) as info:
+        write(tmp_path)
+    assert refusal(info.value) == f"cannot use {tmp_path / first}: {FAULTS[fault]}"
+    assert _left(tmp_path) == []  # nothing half-written for a later load to accept
+
+
+def test_swarm_sim_on_a_full_disk_refuses_and_leaves_no_metrics(tmp_path, monkeypatch):
+    from swarm_jax.cli import sim
+
+    _fail_writes(monkeypatch, "ENOSPC", after=100)
+    cfg = _compose("sim", "scenario=paper_wall", "sim.n_steps=20", "sim.record_every=0")
+    with pytest.raises(OSError) as info:
+        sim.run(cfg, tmp_path)  # what swarm-sim runs (its refusal: the line below, status 2)
+    line = refusal(info.value)
+    assert line == f"cannot use {tmp_path / 'metrics.json'}: No space left on device", line
+    assert _left(tmp_path) == []  # no 0-byte (or 100-byte) metrics.json
+
+
+# ------------------------------------------------------------------------------------------
 # 9. the count: distinct refused inputs, as docs/refusals.md states it
 
 def _distinct_cases() -> set[tuple[str, str]]:
@@ -1083,6 +1341,7 @@ def _distinct_cases() -> set[tuple[str, str]]:
     add("validate_params", [f"gains.k_op={v!r}" for v in ("abc", None, True, 1 + 2j)])
     add("validate_params", ["a dict for params"])
     add("from_points", [repr(sorted(b.items())) for b, _ in POINT_CASES])
+    add("python api", [n for n, _, _ in API_CASES])
     add("simulate", [m for _, m in SIMULATE_CASES])
     add("swarm-sim", [o for o, _ in BUILD_CASES])
     add("swarm-sweep", [o for o, _ in STUDY_CASES])
@@ -1097,13 +1356,18 @@ def _distinct_cases() -> set[tuple[str, str]]:
     add("manifest.json", [repr(sorted(c.items())) for c, _ in MANIFEST_SIZE_CASES])
     add("swarm-report", [" ".join(a) for a, _ in REPORT_CASES])
     add("best_points", [repr(k) for k in (0, -3, 2.5, True, "5")])
+    add("write (any output)", list(FAULTS))
+    add("write", [f"{w} ({f})" for w in WRITERS for f in ("ENOSPC", "EROFS")])
+    add("swarm-sim", ["a full disk"])
     add("hydra.run.dir", EMPTY_DIR_CASES)
     add("sweep.space.constraints", [t for t, _ in CONDITION_CASES])
     add("swarm-replay --where", [t for t, _ in WHERE_CASES])
     add("composition", [f"{a}:{o}" for a, o, _ in HYDRA_CASES])
     add("manifest.json", ["nested too deeply"])
     add("swarm-sim", ["scenario.name=${nosuch}"])
-    surfaces = {"sim": "swarm-sim", "sweep": "swarm-sweep", "calibrate": "swarm-calibrate"}
+    surfaces = {"sim": "swarm-sim", "sweep": "swarm-sweep", "calibrate": "swarm-calibrate",
+                "report": "swarm-report", "merge": "swarm-sweep-merge",
+                "replay": "swarm-replay", "search": "swarm-search"}
     hydra = {f"{a}:{o}" for a, o, _ in HYDRA_CASES}
     for app, args, _, status, _ in _cli_cases("{tmp}").values():
         if status != 2:
@@ -1117,7 +1381,8 @@ def _distinct_cases() -> set[tuple[str, str]]:
 
 def test_the_battery_counts_at_least_450_distinct_cases_as_the_doc_says():
     n = len(_distinct_cases())
-    doc = open(os.path.join(os.path.dirname(__file__), "..", "docs", "refusals.md")).read()
+    with open(os.path.join(os.path.dirname(__file__), "..", "docs", "refusals.md")) as f:
+        doc = f.read()
     stated = re.search(r"(\d+) distinct refused inputs", doc)
     assert stated is not None, "docs/refusals.md must state the count"
     assert int(stated.group(1)) == n, f"docs/refusals.md states {stated.group(1)}, the file has {n}"

@@ -27,6 +27,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from swarm_jax import config as C
+from swarm_jax import files
 from swarm_jax.cli import hydra_app, log
 
 C.register_calibrate_configs()
@@ -56,7 +57,7 @@ def _readings_of_left(df, tolerance: float, out_dir: Path, top: int, left: str) 
     for name in K.LEFT:
         ranked = K.deduplicate(K.rank(df, name))
         if name != left:
-            (out_dir / f"left_{name}.md").write_text(K.markdown(ranked, top, name) + "\n")
+            files.write_text(out_dir / f"left_{name}.md", K.markdown(ranked, top, name) + "\n")
         best = K.winner(ranked, tolerance)
         out[name] = {"meeting_every_criterion": int((ranked["failed"] == 0).sum()),
                      "winner": K.describe(best), "score": float(best["score"]),
@@ -85,7 +86,7 @@ def figures(model, params, out_dir: Path, n_steps: int) -> dict:
         met = {k: float(np.asarray(v)[i]) for k, v in vars(m).items()}
         fig = plots.plot_paper_comparison(scns[i], one, params, model, met,
                                           K.paper_text(case), title=f"{case}, calibrated")
-        fig.savefig(out_dir / names[case], bbox_inches="tight")
+        files.write_figure(fig, out_dir / names[case], bbox_inches="tight")
         plots.plt.close(fig)
         out[case] = met
     return out
@@ -149,9 +150,9 @@ def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
     atomic_write_bytes(out_dir / RESULTS, parquet_bytes(df))
     left = str(c.left)
     ranked = K.deduplicate(K.rank(df, left))
-    ranked.to_csv(out_dir / "calibration.csv", index=False)
+    files.write_table(ranked, out_dir / "calibration.csv")
     table = K.markdown(ranked, c.top, left)
-    (out_dir / "calibration.md").write_text(table + "\n")
+    files.write_text(out_dir / "calibration.md", table + "\n")
     print(f"\ncoarse grid: {len(ranked)} combinations, "
           f"{int((ranked['failed'] == 0).sum())} meet every criterion")
     print(table)
@@ -175,17 +176,17 @@ def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
             return manifest
         df = collect(sub)
         ranked = K.deduplicate(K.rank(df, left))
-        ranked.to_csv(out_dir / f"refine{stage}.csv", index=False)
+        files.write_table(ranked, out_dir / f"refine{stage}.csv")
         table = K.markdown(ranked, c.top, left)
-        (out_dir / f"refine{stage}.md").write_text(table + "\n")
+        files.write_text(out_dir / f"refine{stage}.md", table + "\n")
         print(f"\nrefinement {stage}: {len(ranked)} combinations")
         print(table)
     near = K.contenders(ranked, float(c.tolerance))
-    near.to_csv(out_dir / "contenders.csv", index=False)
+    files.write_table(near, out_dir / "contenders.csv")
     best = near.iloc[0]
     model = K.model_of(best)
     params = K.params_of(best, study.base)
-    (out_dir / "winner.yaml").write_text(_yaml_presets(best, model))
+    files.write_text(out_dir / "winner.yaml", _yaml_presets(best, model))
     summary = {"combinations": len(coarse), "left": left, "criteria": dict(K.criteria(left)),
                "meeting_every_criterion": int((coarse["failed"] == 0).sum()),
                "tolerance": float(c.tolerance),
@@ -207,15 +208,15 @@ def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
                                 f"{c.copies} perturbed starts)"):
             rob = K.robustness(model, params, n_steps=study.sim.n_steps,
                                jitter=float(c.jitter), copies=int(c.copies), seed=int(c.seed))
-        rob.to_csv(out_dir / "robustness.csv", index=False)
-        (out_dir / "robustness.md").write_text(rob.to_markdown(index=False, floatfmt=".4g")
-                                               + "\n")
+        files.write_table(rob, out_dir / "robustness.csv")
+        files.write_text(out_dir / "robustness.md",
+                         rob.to_markdown(index=False, floatfmt=".4g") + "\n")
         summary["robustness"] = json.loads(rob.to_json(orient="records"))
         print("\nrobustness of the winner:")
         print(rob.to_markdown(index=False, floatfmt=".4g"))
     with stage_of(log.info, "the winner's Figs. 6-8"):
         summary["figures"] = figures(model, params, out_dir, study.sim.n_steps)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    files.write_text(out_dir / "summary.json", json.dumps(summary, indent=2, default=str) + "\n")
     print(f"\noutputs in {out_dir}")
     return summary
 

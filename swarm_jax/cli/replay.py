@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from swarm_jax import files
 from swarm_jax.cli import add_version_flag, help_text, quiet_jax
 from swarm_jax.errors import SwarmJaxError
 
@@ -392,7 +393,8 @@ def _run(args) -> int:
     summary = [{"reading": r["reading"], "variant": r["variant"], "dir": str(r["dir"]),
                 "matches_sweep": not r["differs"]} for r in done]
     (args.out or d / "replay").mkdir(parents=True, exist_ok=True)
-    ((args.out or d / "replay") / "replay.json").write_text(json.dumps(summary, indent=2) + "\n")
+    files.write_text((args.out or d / "replay") / "replay.json",
+                     json.dumps(summary, indent=2) + "\n")
     return status
 
 

@@ -26,6 +26,7 @@ import pandas as pd
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from swarm_jax import files
 from swarm_jax.cli import hydra_app, log
 from swarm_jax.search import config as SC
 
@@ -41,7 +42,7 @@ def write_gains_yaml(path: Path, gains: dict, name: str, comment: str) -> None:
     for f in dataclasses.fields(Gains):
         lines.append(f"{f.name}: {float(gains[f.name])!r}")
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n")
+    files.write_text(path, "\n".join(lines) + "\n")
 
 
 def _gains_of(problem, row) -> dict:
@@ -92,14 +93,14 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     wall = time.perf_counter() - t0
     out_dir.mkdir(parents=True, exist_ok=True)
     df = hist.frame()
-    df.to_parquet(out_dir / "evaluations.parquet", index=False)
+    files.write_table(df, out_dir / "evaluations.parquet")
     valid = df["feasible"].to_numpy() & (df["diverged"].to_numpy() == 0)
     front = pareto_front(df["escape_rate"], df["formation_error"], valid)
     pareto = df[front].sort_values("formation_error")
-    pareto.to_csv(out_dir / "pareto.csv", index=False)
-    pareto.to_parquet(out_dir / "pareto.parquet", index=False)
+    files.write_table(pareto, out_dir / "pareto.csv")
+    files.write_table(pareto, out_dir / "pareto.parquet")
     conv = hist.convergence()
-    conv.to_csv(out_dir / "convergence.csv", index=False)
+    files.write_table(conv, out_dir / "convergence.csv")
     best = hist.best()
 
     # the best point, the front's best by objective, and the base gains, on every set
@@ -127,7 +128,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
                          **{n: xs[i, j] for j, n in enumerate(problem.names)},
                          **{k: float(np.asarray(v)[i]) for k, v in obj.items()}})
     rep = pd.DataFrame(rows)
-    rep.to_csv(out_dir / "heldout.csv", index=False)
+    files.write_table(rep, out_dir / "heldout.csv")
 
     gains = _gains_of(problem, best)
     write_gains_yaml(out_dir / "gains" / "best.yaml", gains, "best",
@@ -147,7 +148,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
         "heldout_scenarios": sorted({f"{n}:{f}:{s}" for n, f, s in built.heldout_labels}),
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_json) + "\n")
+    files.write_text(out_dir / "summary.json", json.dumps(summary, indent=2, default=_json) + "\n")
     if cfg.plots:
         from swarm_jax.search import plots
 
@@ -156,10 +157,10 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
                                                  for j, n in enumerate(problem.names)),
                "escape_rate": hb["escape_rate"], "formation_error": hb["formation_error"]}
         title = f"{cfg.study}: {strat.name}, {hist.evaluations} evaluations (training scenarios)"
-        plots.plot_pareto(df, front, ref, title).savefig(out_dir / "pareto.png",
-                                                          bbox_inches="tight")
-        plots.plot_convergence(conv, title).savefig(out_dir / "convergence.png",
-                                                    bbox_inches="tight")
+        files.write_figure(plots.plot_pareto(df, front, ref, title), out_dir / "pareto.png",
+                           bbox_inches="tight")
+        files.write_figure(plots.plot_convergence(conv, title), out_dir / "convergence.png",
+                           bbox_inches="tight")
     return summary
 
 

@@ -17,7 +17,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from swarm_jax import config as C
-from swarm_jax import store
+from swarm_jax import files, store
 from swarm_jax.cli import hydra_app, log
 from swarm_jax.params import flat_params, limits_name
 from swarm_jax.rollout import simulate
@@ -53,16 +53,16 @@ def write_figures(out_dir: Path, scn, traj, params: dict, metrics: dict, title: 
     if mode(SimOptions(neighbours="auto"), n, m) == "cells":
         paths = [out_dir / "large_scene.png"]
         fig = plots.plot_large_scene(scn, traj, r_alpha, title=title, metrics=metrics)
-        fig.savefig(paths[0], bbox_inches="tight")
+        files.write_figure(fig, paths[0], bbox_inches="tight")
         plots.plt.close(fig)
         return paths
     paths = [out_dir / "trajectory.png", out_dir / "distances.png"]
     fig = plots.plot_trajectory(scn, traj, r_beta, r_alpha, title=title,
                                 n_snapshots=snapshots, metrics=metrics)
-    fig.savefig(paths[0], bbox_inches="tight")
+    files.write_figure(fig, paths[0], bbox_inches="tight")
     plots.plt.close(fig)
     fig = plots.plot_distances(scn, traj, r0, r_alpha, title=f"Distances between robots: {title}")
-    fig.savefig(paths[1], bbox_inches="tight")
+    files.write_figure(fig, paths[1], bbox_inches="tight")
     plots.plt.close(fig)
     if animate:
         paths.append(plots.save_gif(scn, traj, r_beta, r_alpha, out_dir / "animation.gif"))
@@ -127,7 +127,7 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
         "jax_version": jax.__version__,
     }
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "metrics.json").write_text(json.dumps(record, indent=2) + "\n")
+    files.write_text(out_dir / "metrics.json", json.dumps(record, indent=2) + "\n")
     if report is not None:
         report(record)
     g = built.params.gains
@@ -168,7 +168,7 @@ def search_trial(cfg: DictConfig, out_dir: Path) -> float:
     record = {"study": cfg.study, "gains": OmegaConf.to_container(cfg.gains),
               "value": value, "objectives": {k: _json_value(v) for k, v in obj.items()},
               "wall_seconds": time.perf_counter() - t0}
-    (out_dir / "trial.json").write_text(json.dumps(record, indent=2) + "\n")
+    files.write_text(out_dir / "trial.json", json.dumps(record, indent=2) + "\n")
     parts = ", ".join(f"{k} {significant(float(v), 4)}" for k, v in obj.items())
     print(f"{cfg.study}: objective {significant(value, 4)} ({parts})")
     return value

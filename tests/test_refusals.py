@@ -797,7 +797,12 @@ def test_a_seed_outside_0_to_2_63_is_refused_by_space_and_search(seed, rule):
     _raises(lambda: Space(axes=(Axis("gains.c1", 0, 1, num=2),), seed=seed),
             f"sweep.space.seed {rule}")
     _raises(lambda: Strategy(seed=seed).check(2), f"search.seed {rule}")
-    S.make_batch(S.ScenarioSpec(), 2 ** 63 - 1, 1)  # the largest seed is a seed
+
+
+def test_the_largest_seed_is_a_seed():
+    S.make_batch(S.ScenarioSpec(), 2 ** 63 - 1, 1)
+    Strategy = __import__("swarm_jax.search.strategies", fromlist=["Strategy"]).Strategy
+    Strategy(seed=2 ** 63 - 1).check(2)
 
 
 EMPTY_DIR_CASES = ["hydra.run.dir=", "hydra.run.dir=''", 'hydra.run.dir=""', "hydra.run.dir= ",
@@ -1317,6 +1322,9 @@ def test_swarm_sim_on_a_full_disk_refuses_and_leaves_no_metrics(tmp_path, monkey
     from swarm_jax.cli import sim
 
     _fail_writes(monkeypatch, "ENOSPC", after=100)
+    # the run's metrics made up (what is written is under test, not the simulation)
+    metrics = sj.Metrics(**{k: np.float32(0) for k in sj.METRIC_NAMES})
+    monkeypatch.setattr(sim, "simulate", lambda *_: (metrics, None))
     cfg = _compose("sim", "scenario=paper_wall", "sim.n_steps=20", "sim.record_every=0")
     with pytest.raises(OSError) as info:
         sim.run(cfg, tmp_path)  # what swarm-sim runs (its refusal: the line below, status 2)

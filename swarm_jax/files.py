@@ -76,3 +76,48 @@ def write_table(df, path, **kw) -> Path:
     else:
         buf.write(df.to_csv(**{"index": False, **kw}).encode())
     return write_bytes(path, buf.getvalue())
+
+
+# ------------------------------------------------------------------------------------------
+# Checksums beside the files they seal: FILE.sha256, "<sha256>  <name>\n"
+
+
+def checksum_path(path) -> Path:
+    """Where the SHA-256 of ``path`` lives: ``path`` + ``.sha256`` beside it."""
+    path = Path(path)
+    return path.with_name(path.name + ".sha256")
+
+
+def write_sealed(path, data: bytes) -> Path:
+    """``data`` to ``path`` with its SHA-256 beside it (:func:`checksum_path`), both atomically;
+    the checksum first, so that a file in place always has its own checksum (an old checksum
+    beside a file that failed to replace it would refuse the file, never accept a wrong one)."""
+    import hashlib
+
+    path = Path(path)
+    write_bytes(checksum_path(path), f"{hashlib.sha256(data).hexdigest()}  {path.name}\n"
+                .encode())
+    return write_bytes(path, data)
+
+
+def verify(path, data: bytes, error, required: bool = True) -> None:
+    """Raise ``error(message)`` unless ``data`` (the bytes of ``path``) match the checksum
+    beside them; a missing checksum is refused when ``required``, else accepted."""
+    import hashlib
+
+    path = Path(path)
+    sums = checksum_path(path)
+    try:
+        line = sums.read_text().split()
+    except FileNotFoundError:
+        if not required:
+            return
+        raise error(f"{path} has no checksum ({sums.name} is missing): it is written with "
+                    "one; write it again") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise error(f"{sums} is damaged: not a readable checksum ({e})") from None
+    if not line or len(line[0]) != 64:
+        raise error(f"{sums} is damaged: expected a SHA-256 and the file name")
+    if hashlib.sha256(data).hexdigest() != line[0]:
+        raise error(f"{path} is damaged: it does not match its checksum in {sums.name} "
+                    "(truncated or changed since it was written)")

@@ -21,7 +21,7 @@ from swarm_jax.sweep import RESULTS, atomic_write_bytes, parquet_bytes
 def write_outputs(out_dir: Path, df: pd.DataFrame, title: str = "") -> dict:
     """``results.parquet``, ``summary.json`` and ``heatmap.png`` for a complete study."""
     out_dir = Path(out_dir)
-    atomic_write_bytes(out_dir / RESULTS, parquet_bytes(df))
+    files.write_sealed(out_dir / RESULTS, parquet_bytes(df))  # checked when read alone
     summary = R.summarize(df)
     records = json.loads(summary.to_json(orient="records"))
     payload = {"title": title, "n_variants": len(df), "points": records,

@@ -20,12 +20,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from swarm_jax.files import verify, write_sealed
 from swarm_jax.sweep import (
     MANIFEST,
     RESULTS,
     Layout,
     StudyError,
-    atomic_write_bytes,
     collect,
     describe_missing,
     id_ranges,
@@ -132,7 +132,7 @@ def merge_shards(path: Path, write: bool = True, allow_partial: bool = False) ->
                              "with allow_partial=True")
         return mark_partial(df, what)
     if write:
-        atomic_write_bytes(path / RESULTS, parquet_bytes(df))
+        write_sealed(path / RESULTS, parquet_bytes(df))
     return df
 
 
@@ -142,6 +142,15 @@ REQUIRED_COLUMNS: tuple[str, ...] = (
     "reading", "variant", "point", "scenario.name", "reached", "collisions", "nonfinite",
     "stalled", "formation_error", "time_to_target", "min_pair_distance",
 )
+
+
+def _sealed_table(path: Path) -> pd.DataFrame:
+    """A results table read alone: checked against its checksum when it has one (the tables
+    the apps write do: a flipped byte is refused, not read as another table), then for the
+    columns of a study's table."""
+    data = path.read_bytes()
+    verify(path, data, StudyError, required=False)
+    return _study_table(read_parquet_bytes(data, path), path)
 
 
 def _study_table(df: pd.DataFrame, path: Path) -> pd.DataFrame:
@@ -169,12 +178,11 @@ def load(path, allow_partial: bool = False) -> pd.DataFrame:
     if path.is_file():
         if path.suffix != ".parquet":
             raise StudyError(f"{path} is neither a study directory nor a .parquet file")
-        return _study_table(read_parquet_bytes(path.read_bytes(), path), path)
+        return _sealed_table(path)
     if (path / MANIFEST).exists():
         return collect(path, allow_partial)
     if not shard_dirs(path) and (path / RESULTS).is_file():
-        return _study_table(read_parquet_bytes((path / RESULTS).read_bytes(), path / RESULTS),
-                            path / RESULTS)
+        return _sealed_table(path / RESULTS)
     return merge_shards(path, write=False, allow_partial=allow_partial)
 
 

@@ -146,17 +146,16 @@ def trajectory_dataset(scn: Scenario, traj: Trajectory, *, metrics=None, params=
 
 def checksum_path(path) -> Path:
     """Where the SHA-256 of a stored run lives: ``trajectory.nc.sha256`` beside it."""
-    path = Path(path)
-    return path.with_name(path.name + ".sha256")
+    from swarm_jax.files import checksum_path as beside
+
+    return beside(path)
 
 
 def write(ds, path) -> Path:
     """Write ``ds`` to ``path`` as NetCDF, atomically (a temporary file, then a rename), and
     its SHA-256 beside it (:func:`checksum_path`), which :func:`read` verifies: a truncated or
     bit-flipped run is refused, as a study's chunks are."""
-    import hashlib
-
-    from swarm_jax.files import write_bytes
+    from swarm_jax.files import write_sealed
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -168,30 +167,14 @@ def write(ds, path) -> Path:
         raise OSError(e.errno, e.strerror or str(e), str(path)) from None
     finally:
         tmp.unlink(missing_ok=True)
-    # the checksum first: a run whose file is there has its checksum (an old checksum
-    # beside a new file would refuse the new file, never accept a wrong one)
-    write_bytes(checksum_path(path), f"{hashlib.sha256(data).hexdigest()}  {path.name}\n"
-                .encode())
-    return write_bytes(path, data)
+    return write_sealed(path, data)
 
 
 def _verify(path: Path, data: bytes) -> None:
     """Refuse ``data`` (the bytes of ``path``) unless they match the checksum beside them."""
-    import hashlib
+    from swarm_jax.files import verify
 
-    sums = checksum_path(path)
-    try:
-        line = sums.read_text().split()
-    except FileNotFoundError:
-        raise StoreError(f"{path} has no checksum ({sums.name} is missing): a stored run is "
-                         "written with one; rerun it to store it again") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise StoreError(f"{sums} is damaged: not a readable checksum ({e})") from None
-    if not line or len(line[0]) != 64:
-        raise StoreError(f"{sums} is damaged: expected a SHA-256 and the file name")
-    if hashlib.sha256(data).hexdigest() != line[0]:
-        raise StoreError(f"{path} is damaged: it does not match its checksum in {sums.name} "
-                         f"(truncated or changed since it was written)")
+    verify(path, data, StoreError)
 
 
 def read(path):

@@ -1175,6 +1175,28 @@ def test_a_foreign_results_table_is_refused_naming_the_file(tmp_path, name, give
             f"{path} is not a study's results table: it {message}")
 
 
+TABLE_DAMAGE = {
+    "first byte flipped": _flip(0), "a byte of the header flipped": _flip(5),
+    "a byte in the middle flipped": lambda d: _flip(len(d) // 2)(d),
+    "a byte of the footer flipped": _flip(-6), "the last byte flipped": _flip(-1),
+    "truncated by half": lambda d: d[: len(d) // 2], "a byte appended": lambda d: d + b"\x00",
+}
+
+
+@pytest.mark.parametrize("name", list(TABLE_DAMAGE))
+def test_a_changed_results_table_is_refused_by_its_checksum(tmp_path, name):
+    from swarm_jax import files
+    from swarm_jax import results as R
+
+    path = tmp_path / "results.parquet"
+    files.write_sealed(path, _study_table().to_parquet(index=False))  # as the apps write it
+    assert R.load(tmp_path).equals(_study_table())
+    path.write_bytes(TABLE_DAMAGE[name](path.read_bytes()))
+    _raises(lambda: R.load(tmp_path), f"{path} is damaged: it does not match its checksum in "
+                                      "results.parquet.sha256")
+    _raises(lambda: R.load(path), f"{path} is damaged")
+
+
 def _manifest(**change) -> bytes:
     import json
 
@@ -1297,7 +1319,7 @@ WRITERS = {
     "manifest.json": (lambda d: __import__("swarm_jax.sweep").sweep.write_manifest(d, {}),
                       "manifest.json"),
     "a study's outputs": (lambda d: __import__("swarm_jax.outputs").outputs.write_outputs(
-        d, _study_table(), "t"), "results.parquet"),
+        d, _study_table(), "t"), "results.parquet.sha256"),
     "a figure": (lambda d: __import__("swarm_jax.files").files.write_figure(
         __import__("matplotlib.pyplot").pyplot.figure(), d / "trajectory.png"),
         "trajectory.png"),
@@ -1362,6 +1384,7 @@ def _distinct_cases() -> set[tuple[str, str]]:
     add("trajectory.nc", list(RUN_DAMAGE) + list(SUMS_DAMAGE))
     add("results.parquet", [f"{n} ({g})" for n in TABLE_CASES for g in ("file", "directory")])
     add("manifest.json", [repr(sorted(c.items())) for c, _ in MANIFEST_SIZE_CASES])
+    add("results.parquet", list(TABLE_DAMAGE))
     add("swarm-report", [" ".join(a) for a, _ in REPORT_CASES])
     add("best_points", [repr(k) for k in (0, -3, 2.5, True, "5")])
     add("write (any output)", list(FAULTS))

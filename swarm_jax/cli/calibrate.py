@@ -132,7 +132,7 @@ def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
     from swarm_jax.cli.sweep import record_run
     from swarm_jax.cli.terminal import stage as stage_of
     from swarm_jax.results import RESULTS
-    from swarm_jax.sweep import atomic_write_bytes, collect, parquet_bytes, run_study
+    from swarm_jax.sweep import collect, parquet_bytes, run_study
 
     c = cfg.calibration
     study = C.study(cfg)
@@ -147,7 +147,7 @@ def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
         log.warning("incomplete: run the same command again to compute the missing chunks")
         return manifest
     df = collect(out_dir)
-    atomic_write_bytes(out_dir / RESULTS, parquet_bytes(df))
+    files.write_sealed(out_dir / RESULTS, parquet_bytes(df))
     left = str(c.left)
     ranked = K.deduplicate(K.rank(df, left))
     files.write_table(ranked, out_dir / "calibration.csv")

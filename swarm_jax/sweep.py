@@ -65,7 +65,7 @@ MANIFEST = "manifest.json"
 RESULTS = "results.parquet"
 LOCK = "sweep.lock"
 #: written by ``swarm-sweep`` once a study is complete; stale (removed) when chunks are redone
-OUTPUTS = (RESULTS, "summary.json", "heatmap.png")
+OUTPUTS = (RESULTS, RESULTS + ".sha256", "summary.json", "heatmap.png")
 
 
 class StudyError(SwarmJaxError):

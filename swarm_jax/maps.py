@@ -79,7 +79,7 @@ class MapSpec:
     def __post_init__(self):
         if self.family not in MAP_FAMILIES:
             raise SwarmJaxError(f"scenario.family must be one of {list(MAP_FAMILIES)}, "
-                             f"got {self.family!r}")
+                                f"got {self.family!r}")
         if self.rotation not in S.Rotation.__args__:
             raise SwarmJaxError(f"scenario.rotation must be cw, ccw or random, "
                                 f"got {self.rotation!r}")
@@ -108,19 +108,19 @@ class MapSpec:
                 raise SwarmJaxError(f"scenario.{key} must be integers, got {v!r}")
         if min(self.size) <= 0 or min(self.maze_cells) < 1 or self.corridor_turns < 0:
             raise SwarmJaxError("scenario.size must be > 0, scenario.maze_cells >= 1 and "
-                             "scenario.corridor_turns >= 0, got "
-                             f"{self.size}, {self.maze_cells}, {self.corridor_turns}")
+                                "scenario.corridor_turns >= 0, got "
+                                f"{self.size}, {self.maze_cells}, {self.corridor_turns}")
         lo, hi = self.corridor_length
         if not 0 < lo <= hi:
             raise SwarmJaxError(f"scenario.corridor_length must be 0 < low <= high, got "
-                             f"{self.corridor_length}")
+                                f"{self.corridor_length}")
         if not 0 <= self.occupied_thresh < 1:
             raise SwarmJaxError(f"scenario.occupied_thresh must be in [0, 1), got "
-                             f"{self.occupied_thresh}")
+                                f"{self.occupied_thresh}")
         if self.family == "occupancy" and (not self.image or self.start is None
                                            or self.target is None):
             raise SwarmJaxError("scenario family 'occupancy' needs scenario.image, scenario.start "
-                             "and scenario.target")
+                                "and scenario.target")
 
 
 def _rng(key: jax.Array) -> np.random.Generator:
@@ -268,7 +268,7 @@ def _lightness(im, path: Path) -> np.ndarray:
         # 16-bit grey (PNG, TIFF; PGM: scaled by Pillow from its maxval to 0..65535)
         return np.asarray(im, float) / 65535.0
     raise SwarmJaxError(f"{path}: image mode {mode!r} ({im.format}) has no known range of "
-                     "grey values: save the map as an 8- or 16-bit grey (or colour) PNG or PGM")
+                        "grey values: save the map as an 8- or 16-bit grey (or colour) PNG or PGM")
 
 
 def _yaml_value(meta: dict, key: str, path: Path, kind: str):
@@ -284,7 +284,7 @@ def _yaml_value(meta: dict, key: str, path: Path, kind: str):
         if not (isinstance(v, list) and len(v) in (2, 3) and all(real(x) and math.isfinite(x)
                                                                   for x in v)):
             raise SwarmJaxError(f"{path}: {key} must be [x, y] or [x, y, yaw] of finite numbers, "
-                             f"got {v!r}")
+                                f"got {v!r}")
         return tuple(float(x) for x in v[:2])
     if not (real(v) and math.isfinite(v)):
         raise SwarmJaxError(f"{path}: {key} must be a finite number, got {v!r}")
@@ -326,7 +326,7 @@ def read_occupancy(path: str | Path) -> dict:
         if not isinstance(meta, dict) or not isinstance(meta.get("image"), str) \
                 or not meta["image"]:
             raise SwarmJaxError(f"{path}: an occupancy YAML must be a mapping with an 'image' "
-                             f"entry (a file name), got {meta!r:.80}")
+                                f"entry (a file name), got {meta!r:.80}")
         kinds = {"resolution": "positive", "origin": "origin", "negate": "flag",
                  "occupied_thresh": "fraction"}
         meta = {"image": meta["image"], **{k: _yaml_value(meta, k, path, kind)
@@ -385,7 +385,7 @@ def _scenario(robots, obstacles, target, c_or: float, n_obstacles: int) -> S.Sce
     m = len(obstacles)
     if n_obstacles and m > n_obstacles:
         raise SwarmJaxError(f"scenario.n_obstacles ({n_obstacles}) is smaller than the map's "
-                         f"{m} obstacle points: raise it (or 0: as many as needed)")
+                            f"{m} obstacle points: raise it (or 0: as many as needed)")
     scn = S.from_points(robots, obstacles if m else [(0.0, 0.0)], target, rotation=c_or,
                         is_trap=True)
     if not m:
@@ -439,8 +439,8 @@ def make_map(key: jax.Array, spec: MapSpec) -> S.Scenario:
         if side + 2 * spec.point_spacing > room:
             key = "maze_cell" if spec.family == "maze" else "corridor_width"
             raise SwarmJaxError(f"scenario.{key} ({room:g}) cannot hold the start lattice of {n} "
-                             f"robots at robot_spacing {pitch:g} (side {side:g}): widen it "
-                             "or start fewer robots")
+                                f"robots at robot_spacing {pitch:g} (side {side:g}): widen it "
+                                "or start fewer robots")
     robots = np.asarray(S.lattice(n, pitch)) + start
     if spec.rotation == "random":
         c_or = 1.0 if rng.integers(2) else -1.0
@@ -501,8 +501,8 @@ def check_size(spec: MapSpec) -> None:
     need, why = build_bytes(spec)
     if need > MAP_MEMORY_LIMIT:
         raise SwarmJaxError(f"scenario family {spec.family!r}: {why} asks for about {_gib(need)} "
-                         f"to build one map, above the limit of {_gib(MAP_MEMORY_LIMIT)} "
-                         "(fewer, larger cells or points)")
+                            f"to build one map, above the limit of {_gib(MAP_MEMORY_LIMIT)} "
+                            "(fewer, larger cells or points)")
     if spec.family == "forest":
         w, h = spec.size
         side = math.ceil(math.sqrt(spec.n_robots)) * spec.robot_spacing
@@ -529,22 +529,22 @@ def check_occupancy(spec: MapSpec, occupied: np.ndarray, res: float, origin, pat
     tx, ty = spec.target
     if not (x0 <= tx < x1 and y0 <= ty < y1):
         raise SwarmJaxError(f"scenario.target {list(spec.target)} lies outside the map {path} "
-                         f"(x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}))")
+                            f"(x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}))")
     if occupied[cell(tx, ty)]:
         raise SwarmJaxError(f"scenario.target {list(spec.target)} lies inside an obstacle of the "
-                         f"map {path}")
+                            f"map {path}")
     robots = np.asarray(S.lattice(spec.n_robots, spec.robot_spacing)) + np.asarray(spec.start)
     out = ((robots[:, 0] < x0) | (robots[:, 0] >= x1) | (robots[:, 1] < y0)
            | (robots[:, 1] >= y1))
     if out.any():
         raise SwarmJaxError(f"scenario.start {list(spec.start)}: {int(out.sum())} of the "
-                         f"{spec.n_robots} robots of the start lattice lie outside the map "
-                         f"{path} (x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}))")
+                            f"{spec.n_robots} robots of the start lattice lie outside the map "
+                            f"{path} (x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}))")
     inside = occupied[cell(robots[:, 0], robots[:, 1])]
     if inside.any():
         raise SwarmJaxError(f"scenario.start {list(spec.start)}: {int(inside.sum())} of the "
-                         f"{spec.n_robots} robots of the start lattice lie inside obstacles of "
-                         f"the map {path}")
+                            f"{spec.n_robots} robots of the start lattice lie inside obstacles of "
+                            f"the map {path}")
 
 
 def make_batch(spec: MapSpec, seed: int, count: int) -> S.Scenario:

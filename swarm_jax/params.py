@@ -277,7 +277,7 @@ class Capacities:
             v = getattr(self, f.name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise SwarmJaxError(f"sim.capacities.{f.name} must be a positive integer, "
-                                 f"got {v!r}")
+                                    f"got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -309,15 +309,15 @@ class SimOptions:
         _check_choice("sim.integrator", self.integrator, Integrator)
         if self.n_steps % self.metric_every:
             raise SwarmJaxError(f"sim.n_steps ({self.n_steps}) must be a multiple of "
-                             f"sim.metric_every ({self.metric_every})")
+                                f"sim.metric_every ({self.metric_every})")
         if not isinstance(self.record_every, int) or self.record_every < 0:
             raise SwarmJaxError(f"sim.record_every must be >= 0, got {self.record_every!r}")
         if self.record_every % self.metric_every:
             raise SwarmJaxError(f"sim.record_every ({self.record_every}) must be a multiple of "
-                             f"sim.metric_every ({self.metric_every})")
+                                f"sim.metric_every ({self.metric_every})")
         if self.record_every > self.n_steps:  # no step would be recorded
             raise SwarmJaxError(f"sim.record_every ({self.record_every}) must be <= sim.n_steps "
-                             f"({self.n_steps})")
+                                f"({self.n_steps})")
         _check_choice("sim.neighbours", self.neighbours, Neighbours)
         skin = self.neighbour_skin
         if (isinstance(skin, bool) or not isinstance(skin, (int, float))
@@ -325,7 +325,7 @@ class SimOptions:
             raise SwarmJaxError(f"sim.neighbour_skin must be a finite number > 0, got {skin!r}")
         if self.capacities is not None and not isinstance(self.capacities, Capacities):
             raise SwarmJaxError(f"sim.capacities must be a Capacities or None, "
-                             f"got {self.capacities!r}")
+                                f"got {self.capacities!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -477,7 +477,7 @@ def _check_leaves(params) -> None:
     for group, cls in (("gains", Gains), ("sim", SimParams), ("metric", MetricParams)):
         if not isinstance(getattr(params, group), cls):
             raise SwarmJaxError(f"params.{group} must be a swarm_jax.{cls.__name__}, got "
-                             f"{type(getattr(params, group)).__name__}")
+                                f"{type(getattr(params, group)).__name__}")
     for k, v in flat_params(params).items():
         if isinstance(v, str | bytes | bool) or v is None:
             raise SwarmJaxError(f"{k} must be a number, got {v!r}")

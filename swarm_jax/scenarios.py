@@ -77,7 +77,7 @@ def run_dtype(dtype=None) -> np.dtype:
         raise SwarmJaxError(f"dtype must be float32 or float64, got {d}")
     if d == np.float64 and jnp.result_type(float) != jnp.float64:  # x64 off (here)
         raise SwarmJaxError("dtype float64 needs JAX's 64-bit mode: "
-                         "jax.config.update('jax_enable_x64', True) first")
+                            "jax.config.update('jax_enable_x64', True) first")
     return d
 
 
@@ -117,15 +117,15 @@ def _points(key: str, value, min_count: int, need: str = "") -> np.ndarray:
         a = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise SwarmJaxError(f"{key} must be a list of [x, y] points (shape (k, 2)) of numbers, "
-                         f"got {value!r}") from None
+                            f"got {value!r}") from None
     if a.ndim == 1 and a.size == 0:
         a = a.reshape(0, 2)
     if a.ndim != 2 or a.shape[1] != 2:
         raise SwarmJaxError(f"{key} must be a list of [x, y] points (shape (k, 2)), got shape "
-                         f"{a.shape}")
+                            f"{a.shape}")
     if a.shape[0] < min_count:
         raise SwarmJaxError(f"{key} needs {need or f'at least {min_count} points'}, got "
-                         f"{a.shape[0]}")
+                            f"{a.shape[0]}")
     return a
 
 
@@ -177,14 +177,14 @@ def from_points(
             vel = np.broadcast_to(vel, (m, 2))
         elif vel.shape != (m, 2):
             raise SwarmJaxError(f"scenario.obstacle_velocity must be one [vx, vy] or one per "
-                             f"obstacle (shape ({m}, 2)), got shape {vel.shape}")
+                                f"obstacle (shape ({m}, 2)), got shape {vel.shape}")
     _refuse_booleans("scenario.rotation", rotation)
     rot = np.asarray(rotation, dtype=np.float64)
     if rot.ndim == 0:
         rot = np.full(m, float(rot))
     elif rot.shape != (m,):
         raise SwarmJaxError(f"scenario.rotation must be one value or one per obstacle (shape "
-                         f"({m},)), got shape {rot.shape}")
+                            f"({m},)), got shape {rot.shape}")
     for key, arr in [("scenario.robots", robots), ("scenario.obstacles", obstacles),
                      ("scenario.target", target)]:
         check_coordinates(key, arr, f)
@@ -192,7 +192,7 @@ def from_points(
         check_coordinates(key, arr, f, "velocities")
     if not np.isin(rot, (-1.0, 1.0)).all():
         raise SwarmJaxError(f"scenario.rotation must be +1 (cw) or -1 (ccw) per obstacle, got "
-                         f"{rot.tolist()}")
+                            f"{rot.tolist()}")
     omask = np.ones(m, bool)
     if m == 0:  # open space: one masked slot keeps the obstacle axis
         obstacles, vel, rot, omask = np.zeros((1, 2)), np.zeros((1, 2)), np.ones(1), \
@@ -236,20 +236,20 @@ def validate_scenario(scn: Scenario) -> None:
         for name in names:
             if np.shape(getattr(scn, name)) != shape:
                 raise SwarmJaxError(f"scenario.{name} has shape {np.shape(getattr(scn, name))}, "
-                                 f"but scenario.{names[0]} has shape {shape}")
+                                    f"but scenario.{names[0]} has shape {shape}")
     batch = rshape[:-1]
     for name in ("target_x", "target_y", "target_vx", "target_vy", "is_trap"):
         if np.shape(getattr(scn, name)) != batch:
             raise SwarmJaxError(f"scenario.{name} has shape {np.shape(getattr(scn, name))}, "
-                             f"but the scenario batch has shape {batch}")
+                                f"but the scenario batch has shape {batch}")
     if oshape[:-1] != batch:
         raise SwarmJaxError(f"scenario.obstacle_x has shape {oshape}, but the scenario batch has "
-                         f"shape {batch}")
+                            f"shape {batch}")
     empty = ~np.asarray(scn.robot_mask, bool).any(-1)
     if empty.any():
         at = "" if not batch else f" at batch index {np.argwhere(empty)[:3].tolist()}"
         raise SwarmJaxError(f"scenario.robot_mask has no active robot{at}: an empty swarm is no "
-                         "scenario (it would reach its target vacuously)")
+                            "scenario (it would reach its target vacuously)")
     for name in ("robot_x", "robot_y", "obstacle_x", "obstacle_y", "target_x", "target_y"):
         check_coordinates(f"scenario.{name}", np.asarray(getattr(scn, name)), f)
     for name in ("obstacle_vx", "obstacle_vy", "target_vx", "target_vy"):
@@ -257,7 +257,7 @@ def validate_scenario(scn: Scenario) -> None:
     rot, omask = np.asarray(scn.rotation_dir), np.asarray(scn.obstacle_mask, bool)
     if not np.isin(rot[omask], (-1.0, 1.0)).all():
         raise SwarmJaxError(f"scenario.rotation_dir must be +1 (cw) or -1 (ccw) for every active "
-                         f"obstacle, got {np.unique(rot[omask])[:5].tolist()}")
+                            f"obstacle, got {np.unique(rot[omask])[:5].tolist()}")
 
 
 # ------------------------------------------------------------------------------------------
@@ -411,7 +411,7 @@ def lattice(n: int, spacing: float) -> jax.Array:
     start their swarms this way."""
     if n < 1 or not (math.isfinite(spacing) and spacing > 0):
         raise SwarmJaxError(f"a lattice needs n >= 1 robots and spacing > 0, got n={n}, "
-                         f"spacing={spacing}")
+                            f"spacing={spacing}")
     cols = math.ceil(math.sqrt(n))
     i = np.arange(n)
     grid = np.stack([i % cols, i // cols], axis=-1).astype(float)

@@ -40,6 +40,7 @@ from swarm_jax import metrics as M
 from swarm_jax import neighbours as N
 from swarm_jax.compilation_cache import use_default as use_default_compilation_cache
 from swarm_jax.controller import PAPER, Controller, Kinematics, World
+from swarm_jax.errors import SwarmJaxError, check_type
 from swarm_jax.params import DEFAULT_MODEL, ModelOptions, Params, SimOptions, as_arrays
 from swarm_jax.params import validate_params as _validate
 from swarm_jax.scenarios import Scenario, validate_scenario
@@ -126,8 +127,9 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
     and sized, which the drivers do (:func:`simulate`, the sweep engine, both through
     :func:`swarm_jax.neighbours.resolve`), so here it runs the dense path.
     """
+    check_arguments(model=model, sim=sim)
     if batching not in ("minor_axis", "vmap"):
-        raise ValueError(f"batching must be 'minor_axis' or 'vmap', got {batching!r}")
+        raise SwarmJaxError(f"batching must be 'minor_axis' or 'vmap', got {batching!r}")
     step_fn = advance(model, sim.integrator, controller)
     every = sim.metric_every
 
@@ -327,6 +329,17 @@ def _top_level(tree) -> bool:
     return _concrete(tree) and clean()
 
 
+def check_arguments(params=None, scn=None, model=None, sim=None) -> None:
+    """Refuse an argument of the wrong kind (a string where a ``Scenario`` or a
+    ``ModelOptions`` belongs), naming it; ``None`` skips one."""
+    hint = " (from_points, make_scenario, paper_u_trap, ...)"
+    for name, value, cls, h in (("params", params, Params, ""), ("scenario", scn, Scenario, hint),
+                                ("model", model, ModelOptions, ""),
+                                ("sim", sim, SimOptions, "")):
+        if value is not None:
+            check_type(name, value, cls, h)
+
+
 def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
              sim: SimOptions | None = None, batching: str = "minor_axis",
              controller: Controller = PAPER, own=None):
@@ -365,9 +378,10 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     use_default_compilation_cache()  # a program compiled by an earlier process is read back
     model = DEFAULT_MODEL if model is None else model
     sim = SimOptions() if sim is None else sim
+    check_arguments(params, scn, model, sim)
     if not isinstance(controller, Controller):
-        raise ValueError(f"controller must be a swarm_jax.controller.Controller, got "
-                         f"{type(controller).__name__}")
+        raise SwarmJaxError(f"controller must be a swarm_jax.controller.Controller, got "
+                            f"{type(controller).__name__}")
     top = _top_level((params, scn, own))
     concrete = top
     if _concrete(scn):

@@ -144,17 +144,37 @@ def trajectory_dataset(scn: Scenario, traj: Trajectory, *, metrics=None, params=
     return ds
 
 
+def checksum_path(path) -> Path:
+    """Where the SHA-256 of a stored run lives: ``trajectory.nc.sha256`` beside it."""
+    from swarm_jax.files import checksum_path as beside
+
+    return beside(path)
+
+
 def write(ds, path) -> Path:
-    """Write ``ds`` to ``path`` as NetCDF, atomically (a temporary file, then a rename)."""
+    """Write ``ds`` to ``path`` as NetCDF, atomically (a temporary file, then a rename), and
+    its SHA-256 beside it (:func:`checksum_path`), which :func:`read` verifies: a truncated or
+    bit-flipped run is refused, as a study's chunks are."""
+    from swarm_jax.files import write_sealed
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
         ds.to_netcdf(tmp, engine=ENGINE)
-        os.replace(tmp, path)
+        data = tmp.read_bytes()
+    except OSError as e:  # a full disk or a read-only directory: named, nothing left
+        raise OSError(e.errno, e.strerror or str(e), str(path)) from None
     finally:
         tmp.unlink(missing_ok=True)
-    return path
+    return write_sealed(path, data)
+
+
+def _verify(path: Path, data: bytes) -> None:
+    """Refuse ``data`` (the bytes of ``path``) unless they match the checksum beside them."""
+    from swarm_jax.files import verify
+
+    verify(path, data, StoreError)
 
 
 def read(path):
@@ -170,12 +190,19 @@ def read(path):
     if not path.is_file():
         raise StoreError(f"{path} does not exist (a run of swarm-sim with sim.record_every > 0 "
                          "stores its trajectory there)")
+    import io
+
+    data = path.read_bytes()
+    if checksum_path(path).exists():  # verified before anything parses the bytes
+        _verify(path, data)
     try:
-        with xr.open_dataset(path, engine=ENGINE, decode_timedelta=False) as ds:
+        with xr.open_dataset(io.BytesIO(data), engine=ENGINE, decode_timedelta=False) as ds:
             ds = ds.load()
-    except (OSError, ValueError, TypeError) as e:
+    except (OSError, ValueError, TypeError, IndexError, KeyError, EOFError, MemoryError,
+            OverflowError) as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise StoreError(f"{path} is not a readable NetCDF file ({first})") from None
+    _verify(path, data)  # a readable file without its checksum is refused too
     need = [*_STATE.values(), *(v for v, _ in SCENARIO_VARIABLES.values())]
     lacking = [v for v in need if v not in ds.variables]
     if lacking:

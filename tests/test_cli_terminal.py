@@ -2,12 +2,14 @@
 
 import logging
 import math
+import uuid
 
 import jax
 import jax.numpy as jnp
 import pytest
 
 from swarm_jax.cli.terminal import (
+    CompileClock,
     ConsoleFormatter,
     compile_clock,
     format_metric,
@@ -53,6 +55,40 @@ def test_compile_clock_counts_the_programs_built_inside_it():
     with compile_clock() as again:
         f(jnp.arange(7.0)).block_until_ready()
     assert (clock.seconds, clock.programs) == before and again.programs == 0
+
+
+def test_a_program_read_from_the_compilation_cache_is_not_called_compiled():
+    # the test run's persistent cache (conftest); a constant of its own makes a program no
+    # earlier run has cached, and a second function of the same body is a new trace whose
+    # program the persistent cache then holds
+    if jax.config.jax_compilation_cache_dir is None:
+        pytest.skip("the persistent compilation cache is off (SWARM_JAX_COMPILATION_CACHE='')")
+    c = float(uuid.uuid4().int % 10**6)
+
+    def fresh():  # a new function object each call: nothing of it in JAX's in-memory caches
+        def f(x):
+            return jnp.cos(x) * c
+        return jax.jit(f)
+
+    x = jnp.arange(5.0)
+    with compile_clock() as first:
+        fresh()(x).block_until_ready()
+    with compile_clock() as second:
+        fresh()(x).block_until_ready()
+    assert (first.programs, first.cached) == (1, 0) and (second.programs, second.cached) == (1, 1)
+    assert first.building().startswith("compiling ") and first.building().endswith("(1 program)")
+    assert second.building().startswith("loading ") and second.building().endswith(
+        "(1 program read from the compilation cache)")
+
+
+@pytest.mark.parametrize("programs, cached, text", [
+    (1, 0, "compiling 2.5 s (1 program)"), (3, 0, "compiling 2.5 s (3 programs)"),
+    (2, 2, "loading 2.5 s (2 programs read from the compilation cache)"),
+    (3, 1, "compiling or loading 2.5 s (3 programs, 1 read from the compilation cache)"),
+])
+def test_build_times_say_compiled_or_read_from_the_cache(programs, cached, text):
+    clock = CompileClock(seconds=2.5, programs=programs, cached=cached)
+    assert clock.building() == text and clock.done(4.0) == f"done in 4.0 s: {text}, running 1.5 s"
 
 
 def test_console_lines_plain_for_swarm_jax_named_for_others():

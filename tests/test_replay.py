@@ -64,6 +64,18 @@ def test_cli_replays_a_query_and_writes_figures(study_dir, tmp_path, capsys):
     df = R.load(study_dir)
     want = df[(df["escaped"] == 0) & (df["gains.c2"] > 2) & (df["scenario.index"] == 2)]
     assert len(want) >= 1
+    lines = out.splitlines()
+    # what runs first; the stage timings; each variant's metrics before its figures are drawn
+    assert lines[0].startswith(f"swarm-replay: {len(want)} variant") and (
+        "of study ci_smoke" in lines[0] and "300 steps of" in lines[0] and
+        "1 program to compile" in lines[0]), lines[0]
+    assert any(re.match(r"reading paper_calibrated: done in [\d.]+ s: (compiling|loading|"
+                        r"compiling or loading) [\d.]+ s \(\d+ program", x) for x in lines), out
+    first = lines.index(f"variant {want['variant'].iloc[0]} (paper_calibrated): metrics equal "
+                        "the sweep's row bit for bit")
+    drawing = lines.index("drawing the figures ...", first)
+    assert lines[first + 1].startswith("metrics (rounded") and re.fullmatch(
+        r"  reached +(yes|no)", lines[first + 2]) and drawing > first + 2, out
     for k in want["variant"]:
         assert f"variant {k} (paper_calibrated): metrics equal the sweep's row bit for bit" in out
         for f in ("trajectory.nc", "trajectory.png", "distances.png"):
@@ -208,7 +220,14 @@ def test_stored_run_is_redrawn_without_simulating(tmp_path, monkeypatch, capsys)
     monkeypatch.setattr(swarm_jax.rollout, "simulate", no_simulation)
     out = tmp_path / "redrawn"
     assert RP.main([str(run_dir), "--out", str(out), "--animate"]) == 0
-    printed = capsys.readouterr().out.split()
+    text = capsys.readouterr().out
+    lines, printed = text.splitlines(), text.split()
+    assert lines[0].startswith(f"swarm-replay: redrawing {run_dir / 'trajectory.nc'} "
+                               "(paper_wall: ") and "nothing is simulated" in lines[0], lines[0]
+    drawing = lines.index("drawing the figures and the animation ...")
+    assert lines[1] == "metrics (rounded; trajectory.nc has every digit):" and drawing > 2
+    reached = "yes" if record["metrics"]["reached"] else "no"
+    assert any(re.fullmatch(rf"  reached +{reached}", x) for x in lines[2:drawing]), text
     for f in ("trajectory.png", "distances.png", "animation.gif"):
         assert (out / f).stat().st_size > 1000 and str(out / f) in printed
     assert RP.main([str(tmp_path / "nothing_here")]) == 2

@@ -26,11 +26,14 @@ is refused before anything compiles: one line on stderr, exit status 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import functools
 import json
 import sys
+import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +47,10 @@ from swarm_jax.errors import SwarmJaxError
 RECORD_EVERY = 20
 
 
+def _silent(_: str) -> None:
+    pass
+
+
 class ReplayError(SwarmJaxError):
     """A replay that cannot be done: nothing to replay in the directory, a variant id not in
     the study, a ``--where`` that is malformed or matches nothing."""
@@ -53,10 +60,11 @@ class ReplayError(SwarmJaxError):
 # A stored run
 
 
-def replay_run(path: Path, out_dir: Path | None, animate: bool, snapshots: int | None
-               ) -> list[Path]:
+def replay_run(path: Path, out_dir: Path | None, animate: bool, snapshots: int | None,
+               say: Callable[[str], None] = _silent) -> list[Path]:
     """Redraw the figures of the stored run ``path`` (a run directory or its
-    ``trajectory.nc``) into ``out_dir`` (default: beside the file). Simulates nothing."""
+    ``trajectory.nc``) into ``out_dir`` (default: beside the file). Simulates nothing.
+    ``say(line)`` hears what runs, the stored metrics (rounded) and the drawing's time."""
     from omegaconf import OmegaConf
 
     from swarm_jax import store
@@ -79,11 +87,39 @@ def replay_run(path: Path, out_dir: Path | None, animate: bool, snapshots: int |
         if isinstance(snapshots, bool) or not isinstance(snapshots, int) or snapshots < 0:
             raise ReplayError(f"{src}: its config's snapshots must be an integer >= 0, got "
                               f"{snapshots!r}")
-    metrics = {k: float(v) for k, v in store.metrics_of(ds).items()}
+    stored = store.metrics_of(ds)
+    metrics = {k: float(v) for k, v in stored.items()}
     model = store.model_of(ds)
-    return write_figures(out_dir or src.parent, store.scenario_of(ds), store.trajectory_of(ds),
-                         params, metrics, ds.attrs.get("title", ""), snapshots, animate,
-                         rotation=True if model is None else bool(model.rotation))
+    scn = store.scenario_of(ds)
+    title = ds.attrs.get("title", "")
+    say(f"swarm-replay: redrawing {src} ({title.splitlines()[0] if title else 'untitled'}; "
+        f"{int(np.sum(scn.robot_mask))} robots, {int(np.sum(scn.obstacle_mask))} obstacle "
+        f"points, {ds.sizes.get('time', 0)} samples); nothing is simulated")
+    _say_metrics(say, stored, src.name)
+    with _drawing(say, animate):
+        return write_figures(out_dir or src.parent, scn, store.trajectory_of(ds), params,
+                             metrics, title, snapshots, animate,
+                             rotation=True if model is None else bool(model.rotation))
+
+
+def _say_metrics(say: Callable[[str], None], metrics: dict, where: str) -> None:
+    """The metrics, rounded for people (``where``, the file, keeps every digit)."""
+    from swarm_jax.cli.terminal import metric_lines
+
+    say(f"metrics (rounded; {where} has every digit):")
+    for line in metric_lines(metrics):
+        say(line)
+
+
+@contextlib.contextmanager
+def _drawing(say: Callable[[str], None], animate: bool):
+    """``drawing the figures ...`` before the block, ``drew them in X s`` after it."""
+    from swarm_jax.cli.terminal import duration
+
+    say(f"drawing the figures{' and the animation' if animate else ''} ...")
+    t0 = time.perf_counter()
+    yield
+    say(f"drew them in {duration(time.perf_counter() - t0)}")
 
 
 # ------------------------------------------------------------------------------------------
@@ -224,10 +260,12 @@ def _swarm_sim_config(manifest: dict, row, reading_name: str, model, record_ever
 
 def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path,
                     animate: bool = False, snapshots: int = 5,
-                    record_every: int | None = None, figures: bool = True) -> list[dict]:
+                    record_every: int | None = None, figures: bool = True,
+                    say: Callable[[str], None] = _silent) -> list[dict]:
     """Simulate ``rows`` (rows of the study's table) again with their trajectory recorded and
     write each one's ``trajectory.nc`` and (unless not ``figures``) figures under
-    ``out_root``.
+    ``out_root``. ``say(line)`` hears what runs, each reading's compile and run times, each
+    variant's check and metrics (rounded) before its figures are drawn, and the drawing's time.
 
     Returns one record per row: ``{"reading", "variant", "dir", "paths", "metrics",
     "differs"}``, ``differs`` naming the metrics whose bits are not the row's (empty when the
@@ -237,6 +275,7 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
 
     from swarm_jax import store
     from swarm_jax.cli.sim import write_figures
+    from swarm_jax.cli.terminal import compile_clock
     from swarm_jax.metrics import METRIC_NAMES
     from swarm_jax.params import PARAM_NAMES, as_arrays, flat_params
     from swarm_jax.rollout import LANES
@@ -250,6 +289,7 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
     n_s = sc.size
     dtype = sc.batch.robot_x.dtype
     names = [r.name for r in study.readings]
+    say(_what_replays(study, rows, sim))
     out = []
     for ri, rd in enumerate(study.readings):
         part = rows[rows["reading"] == rd.name]
@@ -274,10 +314,16 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
         rows_p = np.r_[np.arange(v), np.full(-(-v // LANES) * LANES - v, v - 1)]
         pts = {k: jnp.asarray(part[k].to_numpy()[rows_p], dtype) for k in swept}
         fn = _replay_program(rd.model, sim, swept)
-        metrics, traj = fn(as_arrays(base, dtype), pts, sc.batch,
-                           jnp.arange(len(rows_p), dtype=jnp.int32),
-                           jnp.asarray(s_idx[rows_p], jnp.int32))
-        metrics, traj = jax.tree_util.tree_map(lambda x, v=v: np.asarray(x)[:v], (metrics, traj))
+        say(f"reading {rd.name}: compiling and running {v} variant{'' if v == 1 else 's'} "
+            f"({len(rows_p)} lanes) ...")
+        args = (as_arrays(base, dtype), pts, sc.batch, jnp.arange(len(rows_p), dtype=jnp.int32),
+                jnp.asarray(s_idx[rows_p], jnp.int32))
+        t0 = time.perf_counter()
+        with compile_clock() as clock:
+            metrics, traj = fn(*args)
+            metrics, traj = jax.tree_util.tree_map(lambda x, v=v: np.asarray(x)[:v],
+                                                   (metrics, traj))
+        say(f"reading {rd.name}: {clock.done(time.perf_counter() - t0)}")
         table = {c: part[c].to_numpy() for c in METRIC_NAMES}  # in the table's own dtypes
         for j, (_, row) in enumerate(part.iterrows()):
             k = int(row["variant"])
@@ -300,13 +346,40 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
                              "study_dir": str(directory), "variant": k,
                              "matches_sweep": int(not differs)})
             paths = [store.write(ds, vdir / store.TRAJECTORY)]
+            say(f"variant {k} ({rd.name}): " + (
+                "metrics equal the sweep's row bit for bit" if not differs else
+                f"METRICS DIFFER from the sweep's row: {', '.join(differs)}"))
+            _say_metrics(say, {f: store.from_json_value(store.json_value(x))
+                               for f, x in m.items()}, store.TRAJECTORY)
             if figures:
-                paths += write_figures(vdir, scn, tj, params,
-                                       {f: float(v) for f, v in m.items()}, title, snapshots,
-                                       animate, rotation=bool(rd.model.rotation))
+                with _drawing(say, animate):
+                    paths += write_figures(vdir, scn, tj, params,
+                                           {f: float(v) for f, v in m.items()}, title,
+                                           snapshots, animate, rotation=bool(rd.model.rotation))
             out.append({"reading": rd.name, "variant": k, "dir": vdir, "paths": paths,
                         "metrics": m, "differs": differs})
     return out
+
+
+def _what_replays(study, rows, sim) -> str:
+    """The first line of ``swarm-replay`` for sweep variants: the study, the variants and
+    their readings, scenes and steps, the programs to compile (one per reading)."""
+    sc = study.scenarios
+    readings = list(dict.fromkeys(rows["reading"]))
+    scenes = []
+    for name in dict.fromkeys(rows["scenario.name"]):
+        i = int(np.flatnonzero(sc.name == name)[0])
+        n, m = (int(np.sum(np.asarray(x[i]))) for x in (sc.batch.robot_mask,
+                                                         sc.batch.obstacle_mask))
+        scenes.append(f"{name} ({n} robots, {m} obstacle points)")
+    ids = sorted(set(int(k) for k in rows["variant"]))
+    dt = float(study.base.sim.dt)
+    p = len(readings)
+    return (f"swarm-replay: {len(rows)} variant{'' if len(rows) == 1 else 's'} of study "
+            f"{study.name} ({study.study_id}): ids {', '.join(map(str, ids))}; "
+            f"reading{'' if p == 1 else 's'} {', '.join(readings)}; {', '.join(scenes)}; "
+            f"{sim.n_steps} steps of {dt:g} s ({sim.n_steps * dt:g} s simulated); "
+            f"{p} program{'' if p == 1 else 's'} to compile (one per reading)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -361,8 +434,9 @@ def _run(args) -> int:
         raise ReplayError(f"{d} does not exist")
     chosen = bool(args.variant) or args.where is not None
     stored = d.is_file() or (d / store.TRAJECTORY).is_file()
+    say = functools.partial(print, flush=True)
     if stored and not chosen:
-        for p in replay_run(d, args.out, args.animate, args.snapshots):
+        for p in replay_run(d, args.out, args.animate, args.snapshots, say):
             print(p)
         return 0
     if not chosen:
@@ -383,12 +457,10 @@ def _run(args) -> int:
     study = rebuild_study(manifest)  # once the choice is accepted: it builds the scenarios
     snapshots = 5 if args.snapshots is None else args.snapshots
     done = replay_variants(d, manifest, study, rows, args.out or d / "replay", args.animate,
-                           snapshots, args.record_every)
+                           snapshots, args.record_every, say=say)
     status = 0
     for r in done:
-        same = ("metrics equal the sweep's row bit for bit" if not r["differs"] else
-                f"METRICS DIFFER from the sweep's row: {', '.join(r['differs'])}")
-        print(f"variant {r['variant']} ({r['reading']}): {same}")
+        print(f"variant {r['variant']} ({r['reading']}): wrote")
         for p in r["paths"]:
             print(f"  {p}")
         status = status or (1 if r["differs"] else 0)

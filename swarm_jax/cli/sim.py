@@ -109,9 +109,7 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
         metrics, traj = simulate(built.params, scn, built.model, built.sim)
         jax.block_until_ready(metrics)
     wall = time.perf_counter() - t0
-    log.info("done in %.1f s: compiling %.1f s (%d program%s), running %.1f s", wall,
-             clock.seconds, clock.programs, "" if clock.programs == 1 else "s",
-             max(wall - clock.seconds, 0.0))
+    log.info(clock.done(wall))
     m = {k: _json_value(v) for k, v in vars(metrics).items()}
     record = {
         "scenario": {"name": cfg.scenario.name, "family": cfg.scenario.family,
@@ -126,6 +124,7 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
         "metrics": m,
         "wall_seconds": wall,
         "compile_seconds": clock.seconds,
+        "programs": {"built": clock.programs, "from_compilation_cache": clock.cached},
         "jax_version": jax.__version__,
     }
     out_dir.mkdir(parents=True, exist_ok=True)

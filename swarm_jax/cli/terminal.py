@@ -4,6 +4,8 @@ rounded for people (the files keep every digit).
     with compile_clock() as clock:
         metrics, traj = simulate(...)
     clock.seconds, clock.programs          # tracing + lowering + compiling, programs built
+    clock.cached                           # of which read from the persistent cache
+    clock.done(wall)                       # "done in 12.3 s: compiling 5.1 s (1 program), ..."
     with stage(log.info, "robustness"):    # "robustness ...", "robustness: done in 4 min 03 s"
         ...
     format_metric("max_speed", 2.000000238418579)   # '2.00'
@@ -22,6 +24,9 @@ from dataclasses import dataclass
 _COMPILE_EVENTS = ("/jax/core/compile/jaxpr_trace_duration",
                    "/jax/core/compile/jaxpr_to_mlir_module_duration",
                    "/jax/core/compile/backend_compile_duration")
+#: JAX's event for a program read from the persistent compilation cache: the backend-compile
+#: event above fires for it too (it times the cache lookup), so a hit is told apart by this one.
+_CACHE_HIT = "/jax/compilation_cache/cache_hits"
 
 
 class ConsoleFormatter(logging.Formatter):
@@ -39,32 +44,58 @@ class ConsoleFormatter(logging.Formatter):
         return f"{record.levelname.lower()}: {msg}{who}"
 
 
-@dataclass
+@dataclass(eq=False)  # listeners are removed by identity, not by equal counts
 class CompileClock:
-    """Seconds spent building programs (tracing, lowering, compiling) and how many were
-    compiled (``programs``; a program read from the persistent cache is not compiled)."""
+    """Seconds spent building programs (tracing, lowering, then compiling or reading from the
+    persistent compilation cache), how many were built (``programs``) and how many of those
+    were read from the cache (``cached``) rather than compiled."""
 
     seconds: float = 0.0
     programs: int = 0
+    cached: int = 0
 
     def __call__(self, event: str, duration: float, **_) -> None:
         if event in _COMPILE_EVENTS:
             self.seconds += duration
             self.programs += event == _COMPILE_EVENTS[-1]
 
+    def hit(self, event: str, **_) -> None:
+        self.cached += event == _CACHE_HIT
+
+    def building(self) -> str:
+        """``compiling 5.1 s (1 program)``, ``loading 1.0 s (1 program read from the
+        compilation cache)`` or, when some were compiled and some read, ``compiling or
+        loading 3.0 s (3 programs, 1 read from the compilation cache)``; the seconds include
+        tracing and lowering."""
+        n, c = self.programs, self.cached
+        what = f"{n} program{'' if n == 1 else 's'}"
+        if c == 0:
+            return f"compiling {self.seconds:.1f} s ({what})"
+        if c >= n:
+            return f"loading {self.seconds:.1f} s ({what} read from the compilation cache)"
+        return (f"compiling or loading {self.seconds:.1f} s ({what}, {c} read from the "
+                f"compilation cache)")
+
+    def done(self, wall: float) -> str:
+        """``done in WALL: <building>, running REST`` for a block of ``wall`` seconds."""
+        return (f"done in {wall:.1f} s: {self.building()}, running "
+                f"{max(wall - self.seconds, 0.0):.1f} s")
+
 
 @contextlib.contextmanager
 def compile_clock():
-    """A :class:`CompileClock` counting while the block runs (a ``jax.monitoring`` listener,
+    """A :class:`CompileClock` counting while the block runs (``jax.monitoring`` listeners,
     removed on exit)."""
     import jax.monitoring
 
     clock = CompileClock()
     jax.monitoring.register_event_duration_secs_listener(clock)
+    jax.monitoring.register_event_listener(clock.hit)
     try:
         yield clock
     finally:
         jax.monitoring.unregister_event_duration_listener(clock)
+        jax.monitoring.unregister_event_listener(clock.hit)
 
 
 def duration(seconds: float) -> str:

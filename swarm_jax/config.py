@@ -88,6 +88,8 @@ class SimConfig:
     # how the obstacle and link sums find their pairs: dense | cells | auto (by size)
     neighbours: str = "auto"
     neighbour_skin: float = 6.0  # cells: lists reach this far beyond r_beta and r_alpha
+    # how the limits are imposed: hard (norm clamp) | smooth (tanh, for gradient work)
+    saturation: str = "hard"
 
 
 @dataclass
@@ -236,7 +238,8 @@ def sim_options(cfg) -> SimOptions:
         return SimOptions(n_steps=d["n_steps"], integrator=d["integrator"],
                           metric_every=d["metric_every"], record_every=d["record_every"],
                           neighbours=d.get("neighbours", "auto"),
-                          neighbour_skin=d.get("neighbour_skin", 6.0))
+                          neighbour_skin=d.get("neighbour_skin", 6.0),
+                          saturation=d.get("saturation", "hard"))
     except ValueError as e:
         raise ConfigError(str(e)) from None
 
@@ -688,7 +691,10 @@ def study(cfg):
     # options that did not exist when most studies were defined stay out of the definition
     # where they change nothing, so that those studies keep their ids: the large-scene keys
     # of the other families, and the neighbour options of a study on the dense path
-    # (and the design keys of the space where they are unset: offsets, Morris levels)
+    # (and the design keys of the space where they are unset: offsets, Morris levels;
+    # the saturation where it is the hard clamp every study ran before it was an option)
+    if definition["sim"].get("saturation", "hard") == "hard":
+        definition["sim"].pop("saturation", None)
     dspace = definition["sweep"]["space"]
     for a in dspace["axes"]:
         if a.get("offset_of") is None:

@@ -3,7 +3,10 @@
 Integrators take an acceleration function ``accel(kin, t) -> u`` (complex ``(n, *B)``, see
 :mod:`swarm_jax.controller`) and return the next :class:`~swarm_jax.controller.Kinematics`.
 Limits: ``|u| <= u_max`` on every evaluation, ``|v| <= v_max`` after every step (the paper's
-"limited velocity"); ``inf`` disables them.
+"limited velocity"); ``inf`` disables them. How a limit is imposed is a modelling choice
+(``SimOptions.saturation``, :data:`SATURATIONS`): ``hard`` the norm clamp :func:`clip_norm` (the
+default of every result), ``smooth`` the differentiable :func:`smooth_norm`, for gradient work
+(under the clamp, a saturated robot's gradient is zero).
 """
 
 from __future__ import annotations
@@ -30,19 +33,42 @@ def clip_norm(z, limit):
     return z * jnp.where(over, limit * lax.rsqrt(jnp.where(over, r2, 1.0)), 1.0)
 
 
-def _limited(accel, sim: SimParams):
-    return lambda k, t: clip_norm(accel(k, t), sim.u_max)
+def smooth_norm(z, limit):
+    """``z limit / sqrt(limit^2 + |z|^2)``: a smooth saturation of the magnitude of ``z``
+    (complex, any shape) to below ``limit``; identity for ``inf``.
+
+    Equal to ``z`` to first order for ``|z| << limit`` (``z (1 - |z|^2 / (2 limit^2) + ...)``)
+    and tending to ``limit`` for ``|z| >> limit``; smooth at ``z = 0`` (no norm is taken) and
+    its derivative never vanishes. Along ``z`` it falls as ``(limit / |z|)^3``, not
+    exponentially as ``tanh`` would: far beyond the limit some gradient is left.
+    """
+    r2 = z.real * z.real + z.imag * z.imag
+    finite = jnp.isfinite(limit)
+    lim = jnp.where(finite, limit, 1.0)  # double where: no inf or NaN in the unused branch
+    return z * jnp.where(finite, lim * lax.rsqrt(lim * lim + r2), 1.0)
 
 
-def semi_implicit_euler(accel: Callable, k: Kinematics, t, sim: SimParams) -> Kinematics:
-    """``v += u dt; p += v dt`` (symplectic for the conservative part of the field)."""
-    v = clip_norm(k.v + _limited(accel, sim)(k, t) * sim.dt, sim.v_max)
+#: How a limit is imposed (``SimOptions.saturation``): ``f(z, limit) -> z`` limited.
+SATURATIONS: dict[str, Callable] = {"hard": clip_norm, "smooth": smooth_norm}
+
+
+def _limited(accel, sim: SimParams, sat=clip_norm):
+    return lambda k, t: sat(accel(k, t), sim.u_max)
+
+
+def semi_implicit_euler(accel: Callable, k: Kinematics, t, sim: SimParams,
+                        sat: Callable = clip_norm) -> Kinematics:
+    """``v += u dt; p += v dt`` (symplectic for the conservative part of the field); ``sat``
+    imposes the limits (:data:`SATURATIONS`)."""
+    v = sat(k.v + _limited(accel, sim, sat)(k, t) * sim.dt, sim.v_max)
     return Kinematics(k.p + v * sim.dt, v)
 
 
-def rk4(accel: Callable, k: Kinematics, t, sim: SimParams) -> Kinematics:
-    """Classical fourth-order Runge-Kutta on ``(p, v)``; the velocity limit applies at the end."""
-    f = _limited(accel, sim)
+def rk4(accel: Callable, k: Kinematics, t, sim: SimParams,
+        sat: Callable = clip_norm) -> Kinematics:
+    """Classical fourth-order Runge-Kutta on ``(p, v)``; the velocity limit applies at the end
+    (``sat`` imposes the limits, :data:`SATURATIONS`)."""
+    f = _limited(accel, sim, sat)
     dt = sim.dt
 
     def shift(dp, dv, h):
@@ -60,7 +86,7 @@ def rk4(accel: Callable, k: Kinematics, t, sim: SimParams) -> Kinematics:
         return (a + 2 * b + 2 * c + d) * (dt / 6)
 
     return Kinematics(k.p + comb(k.v, k2.v, k3.v, k4.v),
-                      clip_norm(k.v + comb(a1, a2, a3, a4), sim.v_max))
+                      sat(k.v + comb(a1, a2, a3, a4), sim.v_max))
 
 
 INTEGRATORS = {"semi_implicit_euler": semi_implicit_euler, "rk4": rk4}

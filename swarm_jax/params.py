@@ -78,13 +78,14 @@ LIMITS: dict[str, Limits] = {
 }
 
 
-def limits_name(v_max, u_max) -> str:
+def limits_name(v_max, u_max, saturation: str = "hard") -> str:
     """The name of the limits ``(v_max, u_max)`` in :data:`LIMITS`, or ``"custom"``: recorded
-    beside every result (``limits`` column, ``metrics.json``, manifest)."""
-    for name, lim in LIMITS.items():
-        if float(v_max) == lim.v_max and float(u_max) == lim.u_max:
-            return name
-    return "custom"
+    beside every result (``limits`` column, ``metrics.json``, manifest). Imposed by the smooth
+    saturation (``SimOptions.saturation``) the name carries ``+smooth`` (``paper+smooth``);
+    the hard clamp, the default, adds nothing."""
+    name = next((n for n, lim in LIMITS.items()
+                 if float(v_max) == lim.v_max and float(u_max) == lim.u_max), "custom")
+    return name if saturation == "hard" else f"{name}+{saturation}"
 
 
 @_pytree_dataclass
@@ -256,6 +257,7 @@ assert DEFAULT_MODEL == ModelOptions(), "one default everywhere"
 
 Integrator = Literal["semi_implicit_euler", "rk4"]
 Neighbours = Literal["dense", "cells", "auto"]
+Saturation = Literal["hard", "smooth"]
 
 
 @dataclass(frozen=True)
@@ -296,6 +298,12 @@ class SimOptions:
     ``r_beta`` and ``r_alpha`` so that they are rebuilt only when some robot has moved half of
     it; ``capacities`` are their sizes (``None``: sized from the scenario by
     :func:`swarm_jax.simulate` and the sweep engine).
+
+    ``saturation`` is how the actuator limits ``v_max``, ``u_max`` are imposed (a modelling
+    choice, :mod:`swarm_jax.dynamics`): ``hard`` the norm clamp (the default of every result),
+    ``smooth`` ``v v_max / sqrt(v_max^2 + |v|^2)`` (the same for ``u``), differentiable
+    everywhere, for gradient work: under the clamp the magnitude of a saturated input or
+    velocity passes no gradient (docs/sensitivity.md).
     """
 
     n_steps: int = 12000  # 600 s: the limited swarm needs about 430 s for the wall case
@@ -305,6 +313,7 @@ class SimOptions:
     neighbours: Neighbours = "auto"
     neighbour_skin: float = 6.0
     capacities: Capacities | None = None
+    saturation: Saturation = "hard"
 
     def __post_init__(self):
         for key in ("n_steps", "metric_every"):
@@ -324,6 +333,7 @@ class SimOptions:
             raise SwarmJaxError(f"sim.record_every ({self.record_every}) must be <= sim.n_steps "
                                 f"({self.n_steps})")
         _check_choice("sim.neighbours", self.neighbours, Neighbours)
+        _check_choice("sim.saturation", self.saturation, Saturation)
         skin = self.neighbour_skin
         if (isinstance(skin, bool) or not isinstance(skin, (int, float))
                 or not math.isfinite(skin) or skin <= 0):

@@ -130,7 +130,7 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
     check_arguments(model=model, sim=sim)
     if batching not in ("minor_axis", "vmap"):
         raise SwarmJaxError(f"batching must be 'minor_axis' or 'vmap', got {batching!r}")
-    step_fn = advance(model, sim.integrator, controller)
+    step_fn = advance(model, sim.integrator, controller, sim.saturation)
     every = sim.metric_every
 
     def lanes(p: Params, scn: Scenario, own):

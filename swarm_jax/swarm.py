@@ -47,7 +47,7 @@ from jax import lax
 
 from swarm_jax import neighbours as N
 from swarm_jax.controller import PAPER, Controller, Kinematics, World, apply
-from swarm_jax.dynamics import INTEGRATORS
+from swarm_jax.dynamics import INTEGRATORS, SATURATIONS
 from swarm_jax.errors import SwarmJaxError, check_type
 from swarm_jax.neighbours import Near
 from swarm_jax.params import (
@@ -55,6 +55,7 @@ from swarm_jax.params import (
     Integrator,
     ModelOptions,
     Params,
+    Saturation,
     SimOptions,
     as_arrays,
     validate_params,
@@ -156,13 +157,13 @@ def world_at(w0: World, t) -> World:
 
 
 def advance(model: ModelOptions, integrator: Integrator = "semi_implicit_euler",
-            controller: Controller = PAPER) -> Callable:
+            controller: Controller = PAPER, saturation: Saturation = "hard") -> Callable:
     """``advance(k, i, params, w0, own=None) -> Kinematics``: one step of eq. (1) from step
     ``i`` under ``controller`` (default the paper's law; ``own`` its own params), in the
     robots-first layout (``k``: :class:`~swarm_jax.controller.Kinematics` ``(n, *B)``, ``w0``:
     :func:`world`, params leaves scalars or ``(*B)``). What :func:`make_step` and the rollout's
-    scan both call."""
-    integrate = INTEGRATORS[integrator]
+    scan both call. ``saturation``: how the limits are imposed (``SimOptions.saturation``)."""
+    integrate, sat = INTEGRATORS[integrator], SATURATIONS[saturation]
 
     def advance_(k: Kinematics, i, params: Params, w0: World, own=None) -> Kinematics:
         t = i.astype(k.p.real.dtype) * params.sim.dt
@@ -170,7 +171,7 @@ def advance(model: ModelOptions, integrator: Integrator = "semi_implicit_euler",
         def accel(k, t):
             return apply(controller, k, world_at(w0, t), params, own, model)
 
-        return integrate(accel, k, t, params.sim)
+        return integrate(accel, k, t, params.sim, sat)
 
     return advance_
 
@@ -191,6 +192,7 @@ class NearStep:
         self.caps, self.skin = sim.capacities, sim.neighbour_skin
         self.rk4 = sim.integrator == "rk4"
         self.integrate = INTEGRATORS[sim.integrator]
+        self.sat = SATURATIONS[sim.saturation]
 
     def init(self, k: Kinematics) -> N.Near:
         return N.init(k, self.w0, self.p, self.caps, self.skin)
@@ -212,7 +214,7 @@ class NearStep:
             return apply(self.controller, kk, w, self.p, self.own, self.model,
                          N.obstacle_slots(near, tt), N.robot_slots(near, kk, w))
 
-        k_new = self.integrate(accel, k, t, self.p.sim)
+        k_new = self.integrate(accel, k, t, self.p.sim, self.sat)
         for kk, tt in stages[1:]:  # RK4: every stage state must lie within the skin too
             near = N.flag_stage(near, kk, self.w0, tt, self.skin)
         return k_new, near
@@ -243,7 +245,8 @@ def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None
     integrator = integrator or (sim.integrator if sim is not None else "semi_implicit_euler")
     if sim is not None:
         sim = dataclasses.replace(sim, integrator=integrator)
-    advance_ = advance(model, integrator, controller)
+    advance_ = advance(model, integrator, controller,
+                       sim.saturation if sim is not None else "hard")
 
     def step(state: State, params: Params, scn: Scenario, own=None) -> State:
         """One step of eq. (1): ``state`` (leaves ``(*B, n)``, batch-major) -> the next

@@ -142,7 +142,7 @@ class Study:
         if {"sim.v_max", "sim.u_max"} & {a.name for a in self.space.axes}:
             return "swept"
         sp = reading.base(self.base).sim
-        return limits_name(sp.v_max, sp.u_max)
+        return limits_name(sp.v_max, sp.u_max, self.sim.saturation)
 
     @property
     def study_id(self) -> str:
@@ -660,9 +660,11 @@ def _variant_frame(study: Study, reading: int, points: dict, v: np.ndarray,
     for k in METRIC_NAMES:
         cols[k] = metrics[k]
     df = pd.DataFrame(cols)
-    # the named limits each variant ran under (limits_name: paper, none or custom)
-    df.insert(3, "limits", [limits_name(a, b) for a, b in zip(df["sim.v_max"], df["sim.u_max"],
-                                                              strict=True)])
+    # the named limits each variant ran under (limits_name: paper, none or custom; with
+    # "+smooth" where the smooth saturation imposed them)
+    sat = study.sim.saturation
+    df.insert(3, "limits", [limits_name(a, b, sat)
+                            for a, b in zip(df["sim.v_max"], df["sim.u_max"], strict=True)])
     return df
 
 

@@ -360,6 +360,8 @@ API_CASES = [
      "sim.integrator must be one of"),
     ("SimOptions(neighbours='kd')", lambda: SimOptions(neighbours="kdtree"),
      "sim.neighbours must be one of ['dense', 'cells', 'auto'], got 'kdtree'"),
+    ("SimOptions(saturation='soft')", lambda: SimOptions(saturation="soft"),
+     "sim.saturation must be one of ['hard', 'smooth'], got 'soft'"),
     ("SimOptions(neighbour_skin=0)", lambda: SimOptions(neighbour_skin=0.0),
      "sim.neighbour_skin must be a finite number > 0, got 0.0"),
     ("SimOptions(neighbour_skin=nan)", lambda: SimOptions(neighbour_skin=float("nan")),

@@ -82,7 +82,7 @@ def what_runs(cfg: DictConfig, built, scn) -> str:
     path = mode(sim, np.shape(scn.robot_x)[-1], np.shape(scn.obstacle_x)[-1])
     programs = ("1 program to compile" if path == "dense" else
                 "1 program to compile (neighbour lists; one more for each overflow rerun)")
-    limits = limits_name(built.params.sim.v_max, built.params.sim.u_max)
+    limits = limits_name(built.params.sim.v_max, built.params.sim.u_max, built.sim.saturation)
     return (f"swarm-sim: {cfg.scenario.name} ({n} robots, {m} obstacle points), "
             f"{built.model.departures()}, limits={limits}; {sim.n_steps} steps of {dt:g} s "
             f"({sim.n_steps * dt:g} s simulated); {programs}")
@@ -119,10 +119,12 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
         "model": OmegaConf.to_container(cfg.model),
         "reading": built.model.describe(),
         "departures": built.model.departures(),
-        "limits": limits_name(built.params.sim.v_max, built.params.sim.u_max),
+        "limits": limits_name(built.params.sim.v_max, built.params.sim.u_max,
+                              built.sim.saturation),
         "params": {k: _json_value(v) for k, v in flat_params(built.params).items()},
         "sim": {"n_steps": built.sim.n_steps, "integrator": built.sim.integrator,
-                "metric_every": built.sim.metric_every, "dtype": str(built.dtype)},
+                "metric_every": built.sim.metric_every, "saturation": built.sim.saturation,
+                "dtype": str(built.dtype)},
         "metrics": m,
         "wall_seconds": wall,
         "compile_seconds": clock.seconds,

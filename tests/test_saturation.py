@@ -116,3 +116,26 @@ def test_smooth_saturation_keeps_the_gradients_the_hard_clamp_loses():
     np.testing.assert_allclose(smooth, smooth_fd, rtol=1e-4, atol=1e-9)
     np.testing.assert_allclose(hard[1], hard_fd[1], rtol=1e-4)
     assert np.all(np.abs(smooth[1]) > 1e-3)  # the tiny scene: c1 and k_tp both matter
+
+
+def test_the_config_key_reaches_the_study_its_id_and_its_limits_name():
+    from hydra import compose, initialize_config_dir
+
+    from swarm_jax import config as C
+
+    C.register_sweep_configs()
+
+    def study(*over):
+        with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
+            return C.study(compose(config_name="swarm_sweep",
+                                   overrides=["sweep=ci_smoke", *over]))
+
+    default, hard, smooth = study(), study("sim.saturation=hard"), study("sim.saturation=smooth")
+    # the hard clamp stays out of the definition: the ids of the studies run before the option
+    assert "saturation" not in default.definition["sim"]
+    assert hard.study_id == default.study_id and hard.sim == default.sim
+    assert smooth.sim.saturation == "smooth" and smooth.study_id != default.study_id
+    assert {smooth.limits(r) for r in smooth.readings} == {
+        default.limits(r) + "+smooth" for r in default.readings}
+    with pytest.raises(C.ConfigError, match=r"^sim.saturation must be one of"):
+        study("sim.saturation=soft")

@@ -2,6 +2,7 @@
 saturation (``SimOptions.saturation``), with central finite differences of each rollout.
 
     python docs/saturation_gradients.py            # float64, 200 steps, about 2 min on 2 cores
+    python docs/saturation_gradients.py --map      # the autodiff sensitivity map, hard vs smooth
 
 Prints, for two scenes (the paper's U trap and a tiny three-robot scene whose obstacles are
 sensed from the start) and two gains (``c1``, ``k_tp``), d final_distance / d gain by forward
@@ -56,7 +57,32 @@ def gradients(scn: sj.Scenario, saturation: str, steps: int = STEPS) -> dict[str
     return out
 
 
+def sensitivity_map(steps: int = 2000, count: int = 8) -> None:
+    """:func:`swarm_jax.sensitivity.sensitivities` on ``count`` random U-traps (seed 0) for
+    ``steps`` steps, under each saturation (float64, as above)."""
+    import pandas as pd
+
+    from swarm_jax.sensitivity import sensitivities
+
+    scn = S.make_batch(S.ScenarioSpec(), seed=0, count=count)
+    scn = jax.tree_util.tree_map(
+        lambda a: a.astype(jnp.float64) if jnp.issubdtype(a.dtype, jnp.floating) else a, scn)
+    wrt = ("gains.c1", "gains.c2", "gains.k_tp", "gains.k_op", "gains.k_2j")
+    metrics = ("final_distance", "soft_target_distance", "formation_error")
+    pd.set_option("display.width", 200)
+    for sat in ("hard", "smooth"):
+        sim = sj.SimOptions(n_steps=steps, metric_every=10, saturation=sat)
+        df = sensitivities(sj.Params(), scn, sim=sim, metrics=metrics, wrt=wrt)
+        print(f"\nsaturation={sat}: {count} random U-traps, {steps} steps")
+        print(df.drop(columns="differentiable").to_string(float_format=lambda v: f"{v:.4g}"))
+
+
 def main() -> None:
+    import sys
+
+    if "--map" in sys.argv[1:]:
+        sensitivity_map()
+        return
     print(f"{STEPS} steps of 0.05 s, float64, default params and limits (v_max=2, u_max=0.25)")
     print(f"{'scene':14} {'saturation':10} {'gain':11} {'final dist':>11} {'d/dgain':>12} "
           f"{'central diff':>12}")

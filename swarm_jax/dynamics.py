@@ -5,8 +5,9 @@ Integrators take an acceleration function ``accel(kin, t) -> u`` (complex ``(n, 
 Limits: ``|u| <= u_max`` on every evaluation, ``|v| <= v_max`` after every step (the paper's
 "limited velocity"); ``inf`` disables them. How a limit is imposed is a modelling choice
 (``SimOptions.saturation``, :data:`SATURATIONS`): ``hard`` the norm clamp :func:`clip_norm` (the
-default of every result), ``smooth`` the differentiable :func:`smooth_norm`, for gradient work
-(under the clamp, a saturated robot's gradient is zero).
+default of every result), ``smooth`` the differentiable :func:`smooth_norm` on ``u`` and
+:func:`smooth_knee` on ``v``, for gradient work (under the clamp, the magnitude of a saturated
+input or velocity passes no derivative).
 """
 
 from __future__ import annotations
@@ -48,8 +49,38 @@ def smooth_norm(z, limit):
     return z * jnp.where(finite, lim * lax.rsqrt(lim * lim + r2), 1.0)
 
 
-#: How a limit is imposed (``SimOptions.saturation``): ``f(z, limit) -> z`` limited.
-SATURATIONS: dict[str, Callable] = {"hard": clip_norm, "smooth": smooth_norm}
+#: Where the smooth velocity limit leaves the identity, as a fraction of ``v_max``.
+KNEE = 0.9
+
+
+def smooth_knee(z, limit, knee: float = KNEE):
+    """The identity up to ``|z| = knee limit``, then ``knee limit + w x / sqrt(1 + x^2)``
+    with ``w = (1 - knee) limit``, ``x = (|z| - knee limit) / w``: below ``limit``, tending to
+    it, once differentiable, with a derivative that never vanishes; identity for ``inf``.
+
+    For the velocity, a state the limit is applied to on every step: a map that shrinks every
+    value (:func:`smooth_norm`) would act as a drag, and the swarm would settle near
+    ``(2 v_max^2 u_max dt)^(1/3)`` (0.46 at the paper's limits, ``dt = 0.05``), far below
+    ``v_max``. This one leaves every speed up to ``0.9 v_max`` alone; the swarm settles near
+    ``knee v_max + (2 w^2 u_max dt)^(1/3)`` (1.9 at the paper's limits).
+    """
+    r2 = z.real * z.real + z.imag * z.imag
+    finite = jnp.isfinite(limit)
+    lim = jnp.where(finite, limit, 1.0)
+    k, w = knee * lim, (1.0 - knee) * lim
+    over = finite & (r2 > k * k)
+    r = jnp.sqrt(jnp.where(over, r2, 1.0))  # double where: no NaN derivative where unused
+    x = (r - k) / w
+    return z * jnp.where(over, (k + w * x * lax.rsqrt(1.0 + x * x)) / r, 1.0)
+
+
+#: How the limits are imposed (``SimOptions.saturation``): ``(on u, on v)``, each
+#: ``f(z, limit) -> z`` limited. The input is recomputed at every evaluation, so its map may
+#: shrink every value; the velocity's may not (:func:`smooth_knee`).
+SATURATIONS: dict[str, tuple[Callable, Callable]] = {
+    "hard": (clip_norm, clip_norm),
+    "smooth": (smooth_norm, smooth_knee),
+}
 
 
 def _limited(accel, sim: SimParams, sat=clip_norm):
@@ -57,18 +88,18 @@ def _limited(accel, sim: SimParams, sat=clip_norm):
 
 
 def semi_implicit_euler(accel: Callable, k: Kinematics, t, sim: SimParams,
-                        sat: Callable = clip_norm) -> Kinematics:
+                        sat: tuple[Callable, Callable] = SATURATIONS["hard"]) -> Kinematics:
     """``v += u dt; p += v dt`` (symplectic for the conservative part of the field); ``sat``
-    imposes the limits (:data:`SATURATIONS`)."""
-    v = sat(k.v + _limited(accel, sim, sat)(k, t) * sim.dt, sim.v_max)
+    imposes the limits on ``u`` and on ``v`` (:data:`SATURATIONS`)."""
+    v = sat[1](k.v + _limited(accel, sim, sat[0])(k, t) * sim.dt, sim.v_max)
     return Kinematics(k.p + v * sim.dt, v)
 
 
 def rk4(accel: Callable, k: Kinematics, t, sim: SimParams,
-        sat: Callable = clip_norm) -> Kinematics:
+        sat: tuple[Callable, Callable] = SATURATIONS["hard"]) -> Kinematics:
     """Classical fourth-order Runge-Kutta on ``(p, v)``; the velocity limit applies at the end
-    (``sat`` imposes the limits, :data:`SATURATIONS`)."""
-    f = _limited(accel, sim, sat)
+    (``sat`` imposes the limits on ``u`` and on ``v``, :data:`SATURATIONS`)."""
+    f = _limited(accel, sim, sat[0])
     dt = sim.dt
 
     def shift(dp, dv, h):
@@ -86,7 +117,7 @@ def rk4(accel: Callable, k: Kinematics, t, sim: SimParams,
         return (a + 2 * b + 2 * c + d) * (dt / 6)
 
     return Kinematics(k.p + comb(k.v, k2.v, k3.v, k4.v),
-                      sat(k.v + comb(a1, a2, a3, a4), sim.v_max))
+                      sat[1](k.v + comb(a1, a2, a3, a4), sim.v_max))
 
 
 INTEGRATORS = {"semi_implicit_euler": semi_implicit_euler, "rk4": rk4}

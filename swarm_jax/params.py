@@ -301,9 +301,10 @@ class SimOptions:
 
     ``saturation`` is how the actuator limits ``v_max``, ``u_max`` are imposed (a modelling
     choice, :mod:`swarm_jax.dynamics`): ``hard`` the norm clamp (the default of every result),
-    ``smooth`` ``v v_max / sqrt(v_max^2 + |v|^2)`` (the same for ``u``), differentiable
-    everywhere, for gradient work: under the clamp the magnitude of a saturated input or
-    velocity passes no gradient (docs/sensitivity.md).
+    ``smooth`` ``u u_max / sqrt(u_max^2 + |u|^2)`` on the input and, on the velocity, the
+    identity up to ``0.9 v_max`` then a smooth approach to ``v_max``; differentiable, for
+    gradient work: under the clamp the magnitude of a saturated input or velocity passes no
+    derivative (docs/search.md, gradients through the actuator limits).
     """
 
     n_steps: int = 12000  # 600 s: the limited swarm needs about 430 s for the wall case

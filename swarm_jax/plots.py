@@ -203,7 +203,8 @@ def plot_paper_comparison(scn: Scenario, traj: Trajectory, params, model, metric
                                gridspec_kw={"width_ratios": [1.15, 1]})
     limits = ", ".join(f"{k} = {float(getattr(sp, k)):g}" for k in ("v_max", "u_max"))
     plot_trajectory(scn, traj, float(g.r_beta), float(g.r_alpha), ax=a, metrics=metrics,
-                    rotation=bool(model.rotation), title=f"{title}: {model.departures()}\n{limits}, "
+                    rotation=bool(model.rotation),
+                    title=f"{title}: {model.departures()}\n{limits}, "
                           f"r_alpha = {float(g.r_alpha):g}")
     plot_distances(scn, traj, float(g.r0), float(g.r_alpha), ax=b,
                    title="distances between robots (cf. Fig. 7)")

@@ -79,7 +79,7 @@ def sensitivities(params: Params, scenarios: Scenario, model: ModelOptions = DEF
     Args:
         params: the point (scalar leaves), validated first.
         scenarios: a batch, leaves ``(S, n)`` (a single scenario is taken as a batch of one).
-        model, sim: static options (``sim`` default: ``SimOptions()``, 8000 steps).
+        model, sim: static options (``sim`` default: ``SimOptions()``, 12 000 steps of 0.05 s).
         metrics: names from :data:`swarm_jax.metrics.METRIC_NAMES` or the surrogates
             ``soft_target_distance``, ``soft_collision`` (:mod:`swarm_jax.search.surrogates`).
         smooth: softening length of the surrogates (distance units).

@@ -52,10 +52,9 @@ hydra:
     app_name: swarm-calibrate
     header: |-
       swarm-calibrate: which reading of the paper and which actuator limits reproduce its
-      figures? Runs the calibration study (every reading switch x v_max x u_max x r_alpha x k_ov
-      on both paper cases, from their printed starts and perturbed ones), ranks every
-      combination against what the paper reports, refines the grid round the best, reruns the
-      winner with other steps, RK4, float64 and fresh perturbed starts, and draws its Figs. 6-8.
+      figures? Runs every reading switch x v_max x u_max x r_alpha x k_ov on both paper cases
+      (printed and perturbed starts), ranks them against the paper, refines round the best,
+      reruns the winner (other steps, RK4, float64, new starts) and draws its Figs. 6-8.
       Resumable: the same command into the same hydra.run.dir computes only what is missing.
 
         swarm-calibrate                                  # about an hour on a 2-core CPU

@@ -42,7 +42,8 @@ def _table() -> pd.DataFrame:
     for point, (c1, c2) in enumerate([(0.0, 2.0), (0.0, 3.0), (1.0, 2.0), (1.0, 3.0)]):
         for s in (0, 1):
             rows.append({
-                "reading": "default", "point": point, **base, "gains.c1": c1, "gains.c2": c2,
+                "reading": "default", "variant": len(rows), "point": point, **base,
+                "gains.c1": c1, "gains.c2": c2,
                 "scenario.name": "u_trap", "scenario.index": s,
                 "reached": success[(c1, c2, s)], "collisions": 0, "nonfinite": False,
                 "stalled": False, "formation_error": fe[(c1, c2)] + s,

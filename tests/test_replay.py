@@ -141,7 +141,7 @@ def test_where_keeps_the_documented_syntax(study_dir):
                  "(escaped == 0) & (`gains.c2` > 2) | ~success & (scenario.name == 'u_trap')"):
         got = df[RP.where_mask(df, text)]
         assert 0 < len(got) < len(df)
-        pd.testing.assert_frame_equal(got, want)
+        pd.testing.assert_frame_equal(got, want, check_exact=True)  # the same rows
 
 
 def _tampered_study(study_dir, tmp_path, constraint):

@@ -26,7 +26,6 @@ is refused before anything compiles: one line on stderr, exit status 2.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import functools
 import json
@@ -111,15 +110,12 @@ def _say_metrics(say: Callable[[str], None], metrics: dict, where: str) -> None:
         say(line)
 
 
-@contextlib.contextmanager
 def _drawing(say: Callable[[str], None], animate: bool):
     """``drawing the figures ...`` before the block, ``drew them in X s`` after it."""
-    from swarm_jax.cli.terminal import duration
+    from swarm_jax.cli.terminal import stage
 
-    say(f"drawing the figures{' and the animation' if animate else ''} ...")
-    t0 = time.perf_counter()
-    yield
-    say(f"drew them in {duration(time.perf_counter() - t0)}")
+    return stage(say, f"drawing the figures{' and the animation' if animate else ''}",
+                 done="drew them in {took}")
 
 
 # ------------------------------------------------------------------------------------------

@@ -109,12 +109,12 @@ def duration(seconds: float) -> str:
 
 
 @contextlib.contextmanager
-def stage(log: Callable[[str], None], what: str):
-    """``what ...`` when the block starts, ``what: done in DURATION`` when it ends."""
+def stage(log: Callable[[str], None], what: str, done: str = "{what}: done in {took}"):
+    """``what ...`` when the block starts, ``done`` (``what: done in DURATION``) when it ends."""
     log(f"{what} ...")
     t0 = time.perf_counter()
     yield
-    log(f"{what}: done in {duration(time.perf_counter() - t0)}")
+    log(done.format(what=what, took=duration(time.perf_counter() - t0)))
 
 
 def significant(v: float, digits: int = 3) -> str:

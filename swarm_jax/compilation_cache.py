@@ -7,6 +7,11 @@ else :data:`DEFAULT_DIRECTORY`. A directory the user gave JAX itself (``JAX_COMP
 or ``jax.config.update("jax_compilation_cache_dir", ...)``) is kept, and so is an explicit
 choice made through :func:`use` (``swarm-sweep``'s ``execution.compilation_cache``).
 
+The cache is bounded: past ``$SWARM_JAX_COMPILATION_CACHE_MAX_MB`` megabytes (default
+:data:`DEFAULT_MAX_MB`; ``-1``: no bound) the least recently used programs are deleted (JAX's
+own LRU eviction, ``jax_compilation_cache_max_size``). A program of the core case takes about
+0.1-1 MB, so the default keeps thousands.
+
 A cached program is the same executable, so it gives the same bits. Like any compiled code, the
 directory is trusted: do not share it with users you do not trust (JAX's warning).
 """
@@ -16,10 +21,16 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from swarm_jax.errors import SwarmJaxError
+
 #: The environment variable naming the cache directory (``''`` turns the cache off).
 ENV = "SWARM_JAX_COMPILATION_CACHE"
 #: The directory used when :data:`ENV` is not set.
 DEFAULT_DIRECTORY = "~/.cache/swarm_jax/xla"
+#: The environment variable bounding the cache, in megabytes (``-1``: no bound).
+MAX_ENV = "SWARM_JAX_COMPILATION_CACHE_MAX_MB"
+#: The bound used when :data:`MAX_ENV` is not set.
+DEFAULT_MAX_MB = 2048
 
 _chosen = False  # use() was called: the choice stands for the rest of the process
 
@@ -30,6 +41,24 @@ def directory() -> str:
     return os.environ.get(ENV, DEFAULT_DIRECTORY)
 
 
+def max_bytes() -> int:
+    """The cache's bound in bytes from :data:`MAX_ENV` (``-1``: none); a value that is not a
+    whole number >= 1 or -1 is refused, naming the variable."""
+    raw = os.environ.get(MAX_ENV, "").strip()
+    if not raw:
+        return DEFAULT_MAX_MB * 2**20
+    try:
+        mb = int(raw)
+    except ValueError:
+        mb = 0
+    if mb == -1:
+        return -1
+    if mb < 1:
+        raise SwarmJaxError(f"{MAX_ENV} must be a whole number of megabytes >= 1, or -1 for "
+                            f"no bound; got {raw!r}")
+    return mb * 2**20
+
+
 def use(path: str | None) -> None:
     """Turn JAX's persistent compilation cache on in ``path`` (``''`` or ``None``: off), for
     the rest of the process.
@@ -38,6 +67,7 @@ def use(path: str | None) -> None:
     seconds, above JAX's default threshold, but the small ones add up in a short command.
     """
     global _chosen
+    limit = max_bytes() if path else -1  # refused before anything changes
     _chosen = True
     import jax
 
@@ -45,8 +75,9 @@ def use(path: str | None) -> None:
     if target is not None:
         Path(target).mkdir(parents=True, exist_ok=True)
     current = jax.config.jax_compilation_cache_dir
-    if current == target:
+    if current == target and jax.config.jax_compilation_cache_max_size == limit:
         return
+    jax.config.update("jax_compilation_cache_max_size", limit)
     jax.config.update("jax_compilation_cache_dir", target)
     if target is not None:
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)

@@ -4,12 +4,15 @@
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 from jax.experimental.compilation_cache import compilation_cache as cc
 
 from swarm_jax import compilation_cache as CC
+from swarm_jax.errors import SwarmJaxError
 
-KEYS = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs")
+KEYS = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
+        "jax_compilation_cache_max_size")
 
 
 @pytest.fixture
@@ -73,3 +76,31 @@ def test_use_moves_and_turns_off_the_cache(fresh, tmp_path):
     assert not set(_entries(tmp_path / "a")) & set(_entries(tmp_path / "b"))
     CC.use("")
     assert jax.config.jax_compilation_cache_dir is None
+
+
+def test_the_cache_is_bounded_least_recently_used_first(fresh, monkeypatch, tmp_path):
+    """Three programs of ~0.8 MB each (a baked-in constant) under a 1 MB bound: each new one
+    evicts the one before, so one stays and the directory keeps within the bound."""
+    monkeypatch.setenv(CC.MAX_ENV, "1")
+    CC.use(str(tmp_path / "xla"))
+    assert jax.config.jax_compilation_cache_max_size == 2**20
+    for k in range(3):
+        const = np.random.default_rng(k).standard_normal(200_000).astype(np.float32)
+        jax.jit(lambda x, c=const: x * c)(jnp.float32(2.0)).block_until_ready()
+    kept = [p for p in (tmp_path / "xla").iterdir() if p.name.endswith("-cache")]
+    assert len(kept) == 1
+    assert sum(p.stat().st_size for p in kept) <= 2**20
+
+
+@pytest.mark.parametrize("bad", ["0", "-2", "1.5", "lots"])
+def test_a_bound_that_is_not_a_size_is_refused(fresh, monkeypatch, tmp_path, bad):
+    monkeypatch.setenv(CC.MAX_ENV, bad)
+    with pytest.raises(SwarmJaxError, match=CC.MAX_ENV):
+        CC.use(str(tmp_path / "xla"))
+    assert jax.config.jax_compilation_cache_dir is None  # nothing was changed
+
+
+def test_no_bound_on_request(fresh, monkeypatch, tmp_path):
+    monkeypatch.setenv(CC.MAX_ENV, "-1")
+    CC.use(str(tmp_path / "xla"))
+    assert jax.config.jax_compilation_cache_max_size == -1

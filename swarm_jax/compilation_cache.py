@@ -59,6 +59,20 @@ def max_bytes() -> int:
     return mb * 2**20
 
 
+def _stamp_unstamped(d: Path) -> None:
+    """Give every program in ``d`` that has no access time the one JAX's eviction reads
+    (``KEY-atime``: nanoseconds, 8 bytes little-endian), from its file's modification time.
+    A cache filled without a bound (by an earlier version, or by JAX with its default) has
+    none, and JAX's eviction would then fail on every write."""
+    for entry in d.glob("*-cache"):
+        stamp = d / (entry.name.removesuffix("-cache") + "-atime")
+        if not stamp.exists():
+            try:
+                stamp.write_bytes(entry.stat().st_mtime_ns.to_bytes(8, "little"))
+            except OSError:  # gone meanwhile, or a read-only cache: JAX reports what fails
+                pass
+
+
 def use(path: str | None) -> None:
     """Turn JAX's persistent compilation cache on in ``path`` (``''`` or ``None``: off), for
     the rest of the process.
@@ -74,6 +88,8 @@ def use(path: str | None) -> None:
     target = str(Path(path).expanduser()) if path else None
     if target is not None:
         Path(target).mkdir(parents=True, exist_ok=True)
+        if limit != -1:
+            _stamp_unstamped(Path(target))
     current = jax.config.jax_compilation_cache_dir
     if current == target and jax.config.jax_compilation_cache_max_size == limit:
         return

@@ -104,3 +104,20 @@ def test_no_bound_on_request(fresh, monkeypatch, tmp_path):
     monkeypatch.setenv(CC.MAX_ENV, "-1")
     CC.use(str(tmp_path / "xla"))
     assert jax.config.jax_compilation_cache_max_size == -1
+
+
+def test_a_cache_filled_without_a_bound_is_bounded_without_errors(fresh, monkeypatch, tmp_path,
+                                                                  recwarn):
+    """Programs cached with no bound have no access times; bounding that cache stamps them,
+    so that JAX's eviction does not fail (it warned on every write and cached nothing)."""
+    monkeypatch.setenv(CC.MAX_ENV, "-1")
+    CC.use(str(tmp_path / "xla"))
+    jax.jit(lambda x: jnp.sin(x) * 3.0)(jnp.arange(5.0)).block_until_ready()
+    assert not list((tmp_path / "xla").glob("*-atime"))
+    monkeypatch.setenv(CC.MAX_ENV, "64")
+    CC.use(str(tmp_path / "xla"))
+    jax.jit(lambda x: jnp.sin(x) * 4.0)(jnp.arange(7.0)).block_until_ready()
+    cached = sorted(p.name.removesuffix("-cache") for p in (tmp_path / "xla").glob("*-cache"))
+    stamped = sorted(p.name.removesuffix("-atime") for p in (tmp_path / "xla").glob("*-atime"))
+    assert len(cached) >= 2 and cached == stamped
+    assert not [w for w in recwarn if "compilation cache" in str(w.message)]

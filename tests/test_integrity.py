@@ -60,7 +60,7 @@ def xla_cache(tmp_path_factory):
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     cc.reset_cache()
     jax.clear_caches()  # programs compiled earlier in this session: compile again, into it
-    SW._chunk_program.cache_clear()
+    SW.program._chunk_program.cache_clear()
     yield path
     for k, v in old.items():
         jax.config.update(k, v)

@@ -78,7 +78,7 @@ def test_chunk_size_changes_no_result(tmp_path):
 
 
 def test_one_compilation_for_all_chunks(tmp_path, caplog):
-    SW._chunk_program.cache_clear()  # a program kept from an earlier test would not compile
+    SW.program._chunk_program.cache_clear()  # a program kept from an earlier test would not compile
     jax.config.update("jax_log_compiles", True)
     try:
         with caplog.at_level(logging.WARNING):

@@ -1,0 +1,78 @@
+"""The compiled chunk function of a reading: the variants' parameters and scenarios
+gathered inside the program, sharded over the local devices, kept per process."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Callable
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from swarm_jax import neighbours as N
+from swarm_jax import scenarios as S
+from swarm_jax.controller import PAPER, Controller
+from swarm_jax.params import (
+    ModelOptions,
+    Params,
+    SimOptions,
+    replace_flat,
+)
+from swarm_jax.rollout import jit, make_rollout
+from swarm_jax.sweep.study import StudyError
+
+
+def make_chunk_fn(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
+                  controller: Controller = PAPER) -> Callable:
+    """``f(base, points, scenarios, p_idx, s_idx, own=None) -> Metrics (C,)``: gathers each
+    variant's parameters and scenario inside the compiled program, then rolls the chunk out
+    under ``controller`` (``own``: its params).
+
+    On the neighbour path (``sim.neighbours == "cells"``, with ``sim.capacities``) it returns
+    ``(Metrics (C,), overflow (C,))``: the variants flagged in ``overflow`` outgrew the
+    capacities and are rerun by the engine (:func:`_rerun_overflows`)."""
+    cells = sim.neighbours == "cells"
+    rollout = make_rollout(model, sim, report_overflow=cells, controller=controller)
+
+    def chunk(base: Params, points: dict, scn: S.Scenario, p_idx, s_idx, own=None):
+        over = {k: points[k][p_idx] for k in swept}
+        params = replace_flat(base, **over) if over else base
+        out = rollout(params, jax.tree_util.tree_map(lambda x: x[s_idx], scn), own)
+        return (out[0], out[2]) if cells else out[0]
+
+    return chunk
+
+
+@functools.lru_cache(maxsize=8)
+def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
+                   devices: tuple, controller: Controller = PAPER
+                   ) -> tuple[Callable, NamedSharding, NamedSharding]:
+    """The jitted chunk function of a reading, and its (replicated, batch) shardings.
+
+    Kept per process, so that a second run of the same shapes (a resume, another shard, a
+    notebook rerun) reuses the compiled program instead of compiling again.
+    """
+    mesh = Mesh(np.asarray(devices), ("v",))
+    rep, bat = NamedSharding(mesh, PartitionSpec()), NamedSharding(mesh, PartitionSpec("v"))
+    fn = jit(make_chunk_fn(model, sim, swept, controller),
+             in_shardings=(rep, rep, rep, bat, bat, rep), out_shardings=bat)
+    return fn, rep, bat
+
+
+def _neighbour_sim(sim: SimOptions, scn: S.Scenario, base: Params, pts: dict) -> SimOptions:
+    """``sim`` with the path decided and, for the neighbour path, the capacities sized from
+    the whole scenario set and the largest swept ranges (:func:`swarm_jax.neighbours.resolve`).
+    Capacities change no number while nothing overflows, so neither the chunk nor the shard
+    a variant lands in changes its bits. Radii for which the lists would miss a contact are
+    refused first (:func:`swarm_jax.neighbours.check_params`)."""
+    if N.mode(sim, scn.n_robots, scn.n_obstacles) == "dense":
+        return N.resolve(sim, scn, base)
+    over = {k: v for k, v in pts.items() if k.startswith(("gains.", "metric."))}
+    sized = replace_flat(base, **over) if over else base
+    try:
+        N.check_params(sized)
+    except ValueError as e:
+        raise StudyError(str(e)) from None
+    return N.resolve(dataclasses.replace(sim, neighbours="cells"), scn, sized)

@@ -1,0 +1,208 @@
+"""A composed ``swarm-sweep`` config into the engine's inputs: the :class:`~swarm_jax.sweep.Study`
+(its space, scenarios, readings and the definition its id hashes) and the
+:class:`~swarm_jax.sweep.Execution`."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+from omegaconf import DictConfig
+
+from swarm_jax.config.convert import (
+    ConfigError,
+    _integer,
+    _map_families,
+    _plain,
+    dtype_of,
+    model_options,
+    params,
+    scenarios,
+    sim_options,
+)
+from swarm_jax.config.schemas import MAP_KEYS, ReadingConfig
+from swarm_jax.params import (
+    LIMITS,
+    PARAM_NAMES,
+    Gains,
+    ModelOptions,
+    Params,
+    SimOptions,
+    dtype_violations,
+    validate_params,
+)
+
+
+def execution(cfg):
+    """The :class:`swarm_jax.sweep.Execution` of a composed ``swarm-sweep`` (or
+    ``swarm-calibrate``) config, its ``execution`` and ``shard`` options validated:
+    ``execution.chunk_size >= 1``, ``execution.cpu_devices >= 0`` (0: the devices JAX finds),
+    ``shard.count >= 1``, ``0 <= shard.index < shard.count``. Raises :class:`ConfigError`
+    naming the key before anything runs."""
+    from swarm_jax.sweep import Execution
+
+    e, sh = _plain(cfg.execution), _plain(cfg.shard)
+    chunk = _integer("execution.chunk_size", e["chunk_size"], 1)
+    _integer("execution.cpu_devices", e["cpu_devices"], 0)
+    if not isinstance(e["progress"], bool):
+        raise ConfigError(f"execution.progress must be true or false, got {e['progress']!r}")
+    cache = e.get("compilation_cache")
+    if cache is not None and not isinstance(cache, str):
+        raise ConfigError(f"execution.compilation_cache must be a directory or '', got "
+                          f"{cache!r}")
+    count = _integer("shard.count", sh["count"], 1)
+    index = _integer("shard.index", sh["index"], 0)
+    if index >= count:
+        raise ConfigError(f"shard.index must be < shard.count, got shard.index={index}, "
+                          f"shard.count={count}")
+    return Execution(chunk_size=chunk, shard_index=index, shard_count=count,
+                     progress=e["progress"])
+
+
+_SIM_OVERRIDES = ("v_max", "u_max")  # sim parameters a reading may set (the limits)
+
+
+def _reading_list(s, base_model: dict) -> list[dict]:
+    """The study's readings: ``sweep.readings``, then every combination of
+    ``sweep.reading_grid`` (``{switch: [values]}``, named ``value/value/...``); the base
+    model alone if both are empty."""
+    listed = [_plain(r) if isinstance(r, DictConfig) else dataclasses.asdict(r)
+              for r in s.readings]
+    grid = _plain(s.reading_grid) if s.reading_grid else {}
+    known = {f.name for f in dataclasses.fields(ModelOptions)}
+    if set(grid) - known:
+        raise ConfigError(f"sweep.reading_grid: unknown model keys {sorted(set(grid) - known)}")
+    for k, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"sweep.reading_grid.{k} must be a non-empty list, got {values!r}")
+    for combo in itertools.product(*grid.values()) if grid else ():  # product() of nothing is ((),)
+        over = dict(zip(grid, combo, strict=True))
+        listed.append({"name": "/".join(str(v) for v in combo), "overrides": over,
+                       "gains": {}, "sim": {}, "limits": None})
+    return listed or [dataclasses.asdict(ReadingConfig(name=base_model.get("name", "model")))]
+
+
+def _reading(i: int, r: dict, base_model: dict, base: Params, dtype=None):
+    """One reading of a study, validated: its model switches and the parameters it sets."""
+    from swarm_jax.sweep import Reading
+
+    where = f"sweep.readings[{i}] ({r['name']})"
+    unknown = set(r["overrides"]) - {f.name for f in dataclasses.fields(ModelOptions)}
+    if unknown:
+        raise ConfigError(f"{where}.overrides: unknown model keys {sorted(unknown)}")
+    bad_gains = set(r.get("gains") or {}) - {f.name for f in dataclasses.fields(Gains)}
+    if bad_gains:
+        raise ConfigError(f"{where}.gains: unknown gains {sorted(bad_gains)}")
+    bad_sim = set(r.get("sim") or {}) - set(_SIM_OVERRIDES)
+    if bad_sim:
+        raise ConfigError(f"{where}.sim: a reading may set {list(_SIM_OVERRIDES)}, "
+                          f"not {sorted(bad_sim)}")
+    sim_over = dict(r.get("sim") or {})
+    if r.get("limits") is not None:
+        if r["limits"] not in LIMITS:
+            raise ConfigError(f"{where}.limits must be one of {list(LIMITS)}, "
+                              f"got {r['limits']!r}")
+        if sim_over:
+            raise ConfigError(f"{where}: give either limits or sim, not both")
+        sim_over = dataclasses.asdict(LIMITS[r["limits"]])
+    try:
+        over = [(f"gains.{k}", float(v)) for k, v in (r.get("gains") or {}).items()]
+        over += [(f"sim.{k}", float(v)) for k, v in sim_over.items()]
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{where}: parameter values must be numbers ({e})") from None
+    reading = Reading(r["name"], model_options({**base_model, **r["overrides"]}),
+                      tuple(sorted(over)))
+    try:
+        validate_params(reading.base(base), dtype=dtype)
+    except ValueError as e:
+        raise ConfigError(f"{where}: {e}") from None
+    return reading
+
+
+def _resolve_neighbours(sim: SimOptions, parts) -> SimOptions:
+    """``sim`` with ``neighbours`` decided for the study's largest scenario family (``auto``:
+    by size, :func:`swarm_jax.neighbours.mode`); the capacities are sized by the sweep engine."""
+    from swarm_jax import neighbours as N
+
+    n = max(p[3].n_robots for p in parts)
+    m = max(p[3].n_obstacles for p in parts)
+    return dataclasses.replace(sim, neighbours=N.mode(sim, n, m))
+
+
+def space_of(sp: dict):
+    """The :class:`swarm_jax.space.Space` of a study's ``sweep.space`` (a plain dict, as in a
+    study's manifest ``definition``)."""
+    from swarm_jax.space import Axis, Space
+
+    return Space(
+        axes=tuple(Axis(name=a["name"], low=a["low"], high=a["high"], num=a["num"],
+                        log=a["log"], values=None if a["values"] is None else tuple(a["values"]),
+                        offset_of=a.get("offset_of"))
+                   for a in sp["axes"]),
+        sampler=sp["sampler"], n=sp["n"], seed=sp["seed"],
+        constraints=tuple(sp["constraints"]), levels=sp.get("levels", 4))
+
+
+def study(cfg):
+    """Validate and convert a composed ``swarm-sweep`` config into a :class:`Study`."""
+    from swarm_jax.space import DESIGNS
+    from swarm_jax.sweep import Study, scenario_set
+
+    s = cfg.sweep
+    dtype = dtype_of(cfg.sim)
+    sim = sim_options(cfg.sim)
+    if sim.record_every:
+        raise ConfigError("sim.record_every must be 0 in a sweep (metrics only, no trajectories)")
+    base = params(cfg.gains, cfg.sim, cfg.metric)
+    space = space_of(_plain(s.space))
+    if space.sampler in DESIGNS:  # a design is run whole or refused, here before anything
+        space.points(base)
+    for i, a in enumerate(space.axes):  # every point lies within its axis' ends or values
+        ends = [v for v in (a.values or (a.low, a.high)) if v is not None]
+        if a.name in PARAM_NAMES and ends:
+            for message, _ in dtype_violations({a.name: ends}, dtype):
+                raise ConfigError(f"sweep.space.axes[{i}] ({a.name}): {message}, got "
+                                  f"{list(ends)}")
+    if not s.scenarios:
+        raise ConfigError("sweep.scenarios is empty: a study needs at least one scenario family")
+    names = [sc.name for sc in s.scenarios]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"sweep.scenarios: names must be unique, got {names}")
+    parts = []
+    for i, sc in enumerate(s.scenarios):
+        try:
+            parts.append((sc.name, sc.family, sc.seed, scenarios(sc, dtype)))
+        except ConfigError as e:  # which of the study's scenarios
+            raise ConfigError(f"sweep.scenarios[{i}] ({sc.name}): {e}") from None
+    base_model = _plain(cfg.model)
+    readings = [_reading(i, r, base_model, base, dtype)
+                for i, r in enumerate(_reading_list(s, base_model))]
+    rnames = [rd.name for rd in readings]
+    if len(set(rnames)) != len(rnames):
+        raise ConfigError(f"sweep.readings: names must be unique, got {rnames}")
+    definition = {k: _plain(cfg[k]) for k in ("sweep", "model", "gains", "metric", "sim")}
+    # options that did not exist when most studies were defined stay out of the definition
+    # where they change nothing, so that those studies keep their ids: the large-scene keys
+    # of the other families, and the neighbour options of a study on the dense path
+    # (and the design keys of the space where they are unset: offsets, Morris levels;
+    # the saturation where it is the hard clamp every study ran before it was an option)
+    if definition["sim"].get("saturation", "hard") == "hard":
+        definition["sim"].pop("saturation", None)
+    dspace = definition["sweep"]["space"]
+    for a in dspace["axes"]:
+        if a.get("offset_of") is None:
+            a.pop("offset_of", None)
+    if dspace["sampler"] != "morris":
+        dspace.pop("levels", None)
+    for sc in definition["sweep"]["scenarios"]:
+        if sc["family"] not in _map_families():
+            for k in MAP_KEYS:
+                sc.pop(k, None)
+    sim = _resolve_neighbours(sim, parts)
+    if sim.neighbours == "dense":
+        definition["sim"].pop("neighbours", None)
+        definition["sim"].pop("neighbour_skin", None)
+    else:
+        definition["sim"]["neighbours"] = "cells"
+    return Study(name=s.name, space=space, base=base, scenarios=scenario_set(parts),
+                 readings=tuple(readings), sim=sim, definition=definition)

@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 from omegaconf import DictConfig, OmegaConf
 
+from swarm_jax import maps as MP
 from swarm_jax import scenarios as S
 from swarm_jax.errors import SwarmJaxError, check_seed
 from swarm_jax.params import (
@@ -107,8 +108,6 @@ def scenario_spec(cfg) -> S.ScenarioSpec:
 
 def map_spec(cfg):
     """The static spec of a large-scene family (:class:`swarm_jax.maps.MapSpec`)."""
-    from swarm_jax import maps as MP
-
     d = _plain(cfg)
     fields_ = {f.name for f in dataclasses.fields(MP.MapSpec)}
     kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items() if k in fields_}
@@ -168,16 +167,14 @@ def scenarios(cfg, dtype=None) -> S.Scenario:
         batch = jax.tree_util.tree_map(lambda x: jnp.repeat(x[None], d["count"], 0), scn)
     elif family in S.FAMILIES:
         batch = S.make_batch(scenario_spec(cfg), d["seed"], d["count"])
-    elif family in _map_families():
-        from swarm_jax import maps as MP
-
+    elif family in MP.MAP_FAMILIES:
         spec = map_spec(cfg)
         try:
             batch = MP.make_batch(spec, d["seed"], d["count"])
         except ValueError as e:
             raise ConfigError(str(e)) from None
     else:
-        known = list(S.PAPER_CASES) + list(S.FAMILIES) + list(_map_families()) + ["custom"]
+        known = list(S.PAPER_CASES) + list(S.FAMILIES) + list(MP.MAP_FAMILIES) + ["custom"]
         raise ConfigError(f"scenario.family must be one of {known}, got {family!r}")
     jitter = d.get("start_jitter", 0.0)
     if not (isinstance(jitter, int | float) and math.isfinite(jitter) and jitter >= 0):
@@ -192,12 +189,6 @@ def scenarios(cfg, dtype=None) -> S.Scenario:
     except ValueError as e:
         raise ConfigError(f"scenario {d.get('name')!r}: {e}") from None
     return batch
-
-
-def _map_families() -> tuple[str, ...]:
-    from swarm_jax.maps import MAP_FAMILIES
-
-    return MAP_FAMILIES
 
 
 @dataclass(frozen=True)

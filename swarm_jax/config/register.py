@@ -8,6 +8,7 @@ import textwrap
 from pathlib import Path
 
 from hydra.core.config_store import ConfigStore
+from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
 from swarm_jax.config.schemas import CalibrateAppConfig, SimAppConfig, SweepAppConfig
@@ -37,8 +38,6 @@ def group_help(choices) -> str:
     ``choices`` is ``hydra.runtime.choices`` (group -> choice) of the composed app config, so
     the list holds exactly the groups the app's defaults list uses (Hydra's own groups, which
     ``--hydra-help`` lists, left out)."""
-    from hydra.core.global_hydra import GlobalHydra
-
     groups = sorted(g for g in choices if g != "hydra" and not g.startswith("hydra/"))
     hydra_ = GlobalHydra.instance()
     wg = max(map(len, groups), default=0)

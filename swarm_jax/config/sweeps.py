@@ -9,10 +9,11 @@ import itertools
 
 from omegaconf import DictConfig
 
+from swarm_jax import maps as MP
+from swarm_jax import neighbours as N
 from swarm_jax.config.convert import (
     ConfigError,
     _integer,
-    _map_families,
     _plain,
     dtype_of,
     model_options,
@@ -31,6 +32,8 @@ from swarm_jax.params import (
     dtype_violations,
     validate_params,
 )
+from swarm_jax.space import DESIGNS, Axis, Space
+from swarm_jax.sweep import Execution, Reading, Study, scenario_set
 
 
 def execution(cfg):
@@ -39,8 +42,6 @@ def execution(cfg):
     ``execution.chunk_size >= 1``, ``execution.cpu_devices >= 0`` (0: the devices JAX finds),
     ``shard.count >= 1``, ``0 <= shard.index < shard.count``. Raises :class:`ConfigError`
     naming the key before anything runs."""
-    from swarm_jax.sweep import Execution
-
     e, sh = _plain(cfg.execution), _plain(cfg.shard)
     chunk = _integer("execution.chunk_size", e["chunk_size"], 1)
     _integer("execution.cpu_devices", e["cpu_devices"], 0)
@@ -84,8 +85,6 @@ def _reading_list(s, base_model: dict) -> list[dict]:
 
 def _reading(i: int, r: dict, base_model: dict, base: Params, dtype=None):
     """One reading of a study, validated: its model switches and the parameters it sets."""
-    from swarm_jax.sweep import Reading
-
     where = f"sweep.readings[{i}] ({r['name']})"
     unknown = set(r["overrides"]) - {f.name for f in dataclasses.fields(ModelOptions)}
     if unknown:
@@ -122,8 +121,6 @@ def _reading(i: int, r: dict, base_model: dict, base: Params, dtype=None):
 def _resolve_neighbours(sim: SimOptions, parts) -> SimOptions:
     """``sim`` with ``neighbours`` decided for the study's largest scenario family (``auto``:
     by size, :func:`swarm_jax.neighbours.mode`); the capacities are sized by the sweep engine."""
-    from swarm_jax import neighbours as N
-
     n = max(p[3].n_robots for p in parts)
     m = max(p[3].n_obstacles for p in parts)
     return dataclasses.replace(sim, neighbours=N.mode(sim, n, m))
@@ -132,8 +129,6 @@ def _resolve_neighbours(sim: SimOptions, parts) -> SimOptions:
 def space_of(sp: dict):
     """The :class:`swarm_jax.space.Space` of a study's ``sweep.space`` (a plain dict, as in a
     study's manifest ``definition``)."""
-    from swarm_jax.space import Axis, Space
-
     return Space(
         axes=tuple(Axis(name=a["name"], low=a["low"], high=a["high"], num=a["num"],
                         log=a["log"], values=None if a["values"] is None else tuple(a["values"]),
@@ -145,9 +140,6 @@ def space_of(sp: dict):
 
 def study(cfg):
     """Validate and convert a composed ``swarm-sweep`` config into a :class:`Study`."""
-    from swarm_jax.space import DESIGNS
-    from swarm_jax.sweep import Study, scenario_set
-
     s = cfg.sweep
     dtype = dtype_of(cfg.sim)
     sim = sim_options(cfg.sim)
@@ -195,7 +187,7 @@ def study(cfg):
     if dspace["sampler"] != "morris":
         dspace.pop("levels", None)
     for sc in definition["sweep"]["scenarios"]:
-        if sc["family"] not in _map_families():
+        if sc["family"] not in MP.MAP_FAMILIES:
             for k in MAP_KEYS:
                 sc.pop(k, None)
     sim = _resolve_neighbours(sim, parts)

@@ -116,3 +116,63 @@ def test_unknown_preset_and_wrong_type_fail_at_composition():
         _compose("gains.c1=abc")
     with pytest.raises(ConfigCompositionException):
         _compose("gains.not_a_gain=1.0")
+
+
+def _default(f):
+    import dataclasses
+
+    v = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+    return list(v) if isinstance(v, tuple) else v
+
+
+def test_the_config_defaults_are_the_simulators_own():
+    """Every key of ``sim`` and ``scenario`` that a simulator dataclass has takes its default
+    from there (the large scenes' ``n_robots``, ``n_obstacles``, ``rotation`` and ``target``
+    are the ones the procedural and custom families name first)."""
+    import dataclasses
+
+    from swarm_jax import maps as MP
+    from swarm_jax import scenarios as S
+    from swarm_jax.params import SimOptions, SimParams
+
+    def defaults(cls):
+        return {f.name: _default(f) for f in dataclasses.fields(cls)}
+
+    sim, scn = defaults(C.SimConfig), defaults(C.ScenarioConfig)
+    assert set(sim) == set(defaults(SimParams)) | set(defaults(SimOptions)) - {"capacities"} \
+        | {"dtype"}
+    for cls, mine, own in ((SimParams, sim, ()), (SimOptions, sim, ("capacities",)),
+                           (S.ScenarioSpec, scn, ("family", "rotation")),
+                           (MP.MapSpec, scn, ("family", "rotation", "n_robots", "n_obstacles",
+                                              "target"))):
+        for k, v in defaults(cls).items():
+            if k not in own:
+                assert mine[k] == v, (cls.__name__, k)
+    assert (scn["n_robots"], scn["n_obstacles"], scn["rotation"]) == (4, 16, None)
+    assert C.MAP_KEYS == tuple(k for k in defaults(MP.MapSpec) if k not in defaults(
+        S.ScenarioSpec) and k != "target")
+
+
+def test_the_map_keys_are_read_by_the_large_scenes_alone():
+    from swarm_jax.cli.help import family_fields
+    from swarm_jax.maps import MAP_FAMILIES
+    from swarm_jax.scenarios import FAMILIES, PAPER_CASES
+
+    others = [*PAPER_CASES, *FAMILIES, "custom"]
+    for k in C.MAP_KEYS:
+        assert not any(k in family_fields(f) for f in others), k
+        assert any(k in family_fields(f) for f in MAP_FAMILIES), k
+
+
+def test_a_late_key_enters_the_definition_only_where_it_is_read():
+    plain = C.study(_compose_sweep("sweep=ci_smoke")).definition  # on the dense path
+    assert {"saturation", "neighbours", "neighbour_skin"}.isdisjoint(plain["sim"])
+    assert "levels" not in plain["sweep"]["space"]
+    assert all("offset_of" not in a for a in plain["sweep"]["space"]["axes"])
+    assert all(set(C.MAP_KEYS).isdisjoint(sc) for sc in plain["sweep"]["scenarios"])
+    late = C.study(_compose_sweep("sweep=ci_smoke", "sim.saturation=smooth",
+                                  "sim.neighbours=cells")).definition
+    assert late["sim"]["saturation"] == "smooth" and late["sim"]["neighbours"] == "cells"
+    assert late["sim"]["neighbour_skin"] == C.SimConfig().neighbour_skin
+    assert {k: v for k, v in late["sim"].items() if k not in C.LATE_KEYS[0][1] + C.LATE_KEYS[
+        1][1]} == plain["sim"]

@@ -56,15 +56,15 @@ from swarm_jax.config.schemas import (
     SweepAppConfig,
     schema,
 )
-from swarm_jax.config.sweeps import execution, space_of, study
+from swarm_jax.config.sweeps import ID_NODES, LATE_KEYS, execution, id_definition, space_of, study
 
 __all__ = [
     "AxisConfig", "Built", "CONFIG_DIR", "CONFIG_MODULE", "CONFIG_PATH", "CalibrateAppConfig",
-    "CalibrationConfig", "ConfigError", "ExecutionConfig", "GainsConfig", "MAP_KEYS",
-    "MetricConfig", "ModelConfig", "ReadingConfig", "ScenarioConfig", "ShardConfig",
-    "SimAppConfig", "SimConfig", "SpaceConfig", "StudyConfig", "SweepAppConfig", "build",
-    "cores", "dtype_of", "execution", "group_help", "map_spec", "model_options", "params",
-    "register_calibrate_configs", "register_configs", "register_resolvers",
-    "register_sweep_configs", "scenario_spec", "scenarios", "schema", "sim_options",
-    "space_of", "study",
+    "CalibrationConfig", "ConfigError", "ExecutionConfig", "GainsConfig", "ID_NODES",
+    "LATE_KEYS", "MAP_KEYS", "MetricConfig", "ModelConfig", "ReadingConfig", "ScenarioConfig",
+    "ShardConfig", "SimAppConfig", "SimConfig", "SpaceConfig", "StudyConfig", "SweepAppConfig",
+    "build", "cores", "dtype_of", "execution", "group_help", "id_definition", "map_spec",
+    "model_options", "params", "register_calibrate_configs", "register_configs",
+    "register_resolvers", "register_sweep_configs", "scenario_spec", "scenarios", "schema",
+    "sim_options", "space_of", "study",
 ]

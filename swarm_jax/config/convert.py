@@ -14,6 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from swarm_jax import maps as MP
 from swarm_jax import scenarios as S
+from swarm_jax.config.schemas import SimConfig
 from swarm_jax.errors import SwarmJaxError, check_seed
 from swarm_jax.params import (
     Gains,
@@ -46,19 +47,15 @@ def model_options(cfg) -> ModelOptions:
 def sim_options(cfg) -> SimOptions:
     d = _plain(cfg)
     try:
-        return SimOptions(n_steps=d["n_steps"], integrator=d["integrator"],
-                          metric_every=d["metric_every"], record_every=d["record_every"],
-                          neighbours=d.get("neighbours", "auto"),
-                          neighbour_skin=d.get("neighbour_skin", 6.0),
-                          saturation=d.get("saturation", "hard"))
+        return SimOptions(**{f.name: d[f.name] for f in dataclasses.fields(SimOptions)
+                             if f.name in d})
     except ValueError as e:
         raise ConfigError(str(e)) from None
 
 
 def dtype_of(cfg) -> Any:
-    name = _plain(cfg).get("dtype", "float32")
-    if name not in ("float32", "float64"):
-        raise ConfigError(f"sim.dtype must be float32 or float64, got {name!r}")
+    """The run's dtype (``sim.dtype``), with 64-bit JAX switched on for ``float64``."""
+    name = _dtype_name(cfg)
     if name == "float64" and not jax.config.jax_enable_x64:
         jax.config.update("jax_enable_x64", True)
     return jnp.dtype(name)
@@ -70,7 +67,7 @@ def params(gains_cfg, sim_cfg, metric_cfg) -> Params:
     m.pop("name", None)
     p = Params(
         gains=Gains(**{k: float(v) for k, v in g.items()}),
-        sim=SimParams(dt=float(s["dt"]), v_max=float(s["v_max"]), u_max=float(s["u_max"])),
+        sim=SimParams(**{f.name: float(s[f.name]) for f in dataclasses.fields(SimParams)}),
         metric=MetricParams(**{k: float(v) for k, v in m.items()}),
     )
     try:
@@ -81,7 +78,7 @@ def params(gains_cfg, sim_cfg, metric_cfg) -> Params:
 
 
 def _dtype_name(sim_cfg) -> str:
-    name = _plain(sim_cfg).get("dtype", "float32")
+    name = _plain(sim_cfg).get("dtype", SimConfig.dtype)
     if name not in ("float32", "float64"):
         raise ConfigError(f"sim.dtype must be float32 or float64, got {name!r}")
     return name

@@ -4,30 +4,77 @@ that a wrong type or an unknown key fails at composition, naming the key."""
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass, field
 from typing import Any
 
 from omegaconf import MISSING
 
+from swarm_jax import maps as MP
+from swarm_jax import scenarios as S
 from swarm_jax.params import (
     DEFAULT_MODEL,
-    LIMITS,
     Gains,
     MetricParams,
     ModelOptions,
+    SimOptions,
+    SimParams,
 )
+
+#: Config types of the dataclass annotations (``from __future__`` strings): Literal-typed
+#: options become ``str`` (OmegaConf has no Literal; their values are checked when the
+#: options are built, with the key named), pairs become lists, an optional pair is untyped.
+_KINDS = {"bool": bool, "int": int, "float": float, "str": str,
+          "tuple[float, float]": list[float], "tuple[int, int]": list[int],
+          "tuple[float, float] | None": Any}
+
+
+def mirror(source, defaults=None, skip=()) -> list[tuple]:
+    """The config fields ``(name, type, field)`` of the dataclass ``source``, in its order,
+    less ``skip``, with the values of ``defaults`` (an instance; default: ``source``'s own
+    defaults): each default written once, where the simulator defines it."""
+    out = []
+    for f in dataclasses.fields(source):
+        if f.name in skip:
+            continue
+        if defaults is not None:
+            v = getattr(defaults, f.name)
+        elif f.default is not dataclasses.MISSING:
+            v = f.default
+        else:
+            v = f.default_factory()
+        kind = _KINDS.get(str(f.type), str)
+        if isinstance(v, tuple | list):
+            out.append((f.name, kind, field(default_factory=lambda v=tuple(v): list(v))))
+        else:
+            out.append((f.name, kind, field(default=v)))
+    return out
+
+
+def own(cls) -> list[tuple]:
+    """The config fields ``(name, type, field)`` of a config-only dataclass ``cls``, typed as
+    it is."""
+    hints = typing.get_type_hints(cls)
+    return [(f.name, hints[f.name], field(default=f.default, default_factory=f.default_factory))
+            for f in dataclasses.fields(cls)]
+
+
+def merged(name: str, doc: str, *sources) -> type:
+    """A config dataclass of the fields of ``sources`` (lists from :func:`mirror` or
+    :func:`own`) in their order, a name taken by an earlier source skipped."""
+    fs: dict[str, tuple] = {}
+    for src in sources:
+        for f in src:
+            fs.setdefault(f[0], f)
+    return dataclasses.make_dataclass(name, list(fs.values()),
+                                      namespace={"__doc__": doc, "__module__": __name__})
 
 
 def schema(name: str, source, defaults, label: str | None = None):
     """A config dataclass mirroring the fields of ``source`` (a params or options dataclass)
-    with the values of ``defaults``, plus a ``name`` field when ``label`` is given; one
-    definition of every default.
-
-    Literal-typed options become ``str`` (OmegaConf has no Literal); their values are checked
-    when the options are built, with the key named."""
-    kinds = {"bool": bool, "int": int, "float": float}
-    fs = [(f.name, kinds.get(str(f.type), str), field(default=getattr(defaults, f.name)))
-          for f in dataclasses.fields(source)]
+    with the values of ``defaults``, plus a ``name`` field when ``label`` is given (see
+    :func:`mirror`)."""
+    fs = mirror(source, defaults)
     if label is not None:
         fs.append(("name", str, field(default=label)))
     return dataclasses.make_dataclass(name, fs)
@@ -40,29 +87,23 @@ MetricConfig = schema("MetricConfig", MetricParams, MetricParams(), "default")
 
 
 @dataclass
-class SimConfig:
-    """Integration: ``dt`` and the limits are parameters (sweepable); the rest is static."""
+class _SimKeys:
+    """The sim keys of the config alone."""
 
-    dt: float = 0.05
-    v_max: float = LIMITS["paper"].v_max  # the limits group sets both (limits=paper | none)
-    u_max: float = LIMITS["paper"].u_max
-    n_steps: int = 12000
-    integrator: str = "semi_implicit_euler"
-    metric_every: int = 10
-    record_every: int = 0
-    dtype: str = "float32"
-    # how the obstacle and link sums find their pairs: dense | cells | auto (by size)
-    neighbours: str = "auto"
-    neighbour_skin: float = 6.0  # cells: lists reach this far beyond r_beta and r_alpha
-    # how the limits are imposed: hard (norm clamp) | smooth (tanh, for gradient work)
-    saturation: str = "hard"
+    dtype: str = "float32"  # float32 | float64 (the whole run: scenarios, parameters, state)
+
+
+#: Integration: ``dt`` and the limits (:class:`swarm_jax.params.SimParams`, sweepable; the
+#: limits group sets both, ``limits=paper | none``), the static options
+#: (:class:`swarm_jax.params.SimOptions`, the capacities left to the engine) and the dtype.
+SimConfig = merged("SimConfig", "Integration: ``dt`` and the limits are parameters "
+                   "(sweepable); the rest is static.", mirror(SimParams),
+                   mirror(SimOptions, skip=("capacities",)), own(_SimKeys))
 
 
 @dataclass
-class ScenarioConfig:
-    """A scenario family. ``family`` is a paper case (``paper_u_trap``, ``paper_u_trap_printed``,
-    ``paper_wall``), a procedural family (``u_trap``, ``wall``, ``l_shape``, ``clutter``,
-    ``open``) or ``custom`` (explicit ``robots``, ``obstacles``, ``target``)."""
+class _DrawKeys:
+    """The scenario keys that say which family and how many of it (before a spec's own)."""
 
     name: str = MISSING
     family: str = MISSING
@@ -70,18 +111,12 @@ class ScenarioConfig:
     seed: int = 0  # procedural: scenario i uses fold_in(PRNGKey(seed), i)
     index: int = 0  # swarm-sim: which of the drawn scenarios to run
     rotation: str | None = None  # cw | ccw | random; None keeps the family's own
-    n_robots: int = 4
-    n_obstacles: int = 16
-    center: list[float] = field(default_factory=lambda: [200.0, 200.0])
-    position_jitter: float = 20.0
-    mouth_width: list[float] = field(default_factory=lambda: [90.0, 140.0])
-    depth: list[float] = field(default_factory=lambda: [40.0, 80.0])
-    orientation_deg: list[float] = field(default_factory=lambda: [-30.0, 30.0])
-    spacing: list[float] = field(default_factory=lambda: [18.0, 26.0])
-    start_distance: list[float] = field(default_factory=lambda: [120.0, 160.0])
-    target_distance: list[float] = field(default_factory=lambda: [60.0, 100.0])
-    cluster_size: float = 50.0
-    clutter_box: float = 140.0
+
+
+@dataclass
+class _CustomKeys:
+    """The keys of the custom family, the moving target and obstacles, and the start jitter."""
+
     # custom family: [[x, y], ...] lists (untyped here: OmegaConf cannot type nested lists)
     robots: Any = None
     obstacles: Any = None
@@ -91,32 +126,26 @@ class ScenarioConfig:
     # every robot's start moved uniformly within +-start_jitter in x and y, scenario i drawing
     # from fold_in(PRNGKey(seed), i): robustness to the start positions (count copies)
     start_jitter: float = 0.0
-    # large scenes (swarm_jax.maps: maze, forest, corridor, occupancy); read by those only
-    robot_spacing: float = 20.0  # start lattice pitch (r0 by default)
-    point_spacing: float = 6.0  # obstacle points along a wall
-    size: list[float] = field(default_factory=lambda: [1200.0, 800.0])  # forest rectangle
-    maze_cells: list[int] = field(default_factory=lambda: [6, 6])  # maze: columns, rows
-    maze_cell: float = 200.0
-    tree_spacing: float = 40.0  # forest: Poisson-disc minimum distance
-    clearing: float = 40.0  # forest: no tree this close to the start or the target
-    corridor_width: float = 150.0
-    corridor_turns: int = 4
-    corridor_length: list[float] = field(default_factory=lambda: [300.0, 500.0])
-    max_turn_deg: float = 60.0
-    image: str = ""  # occupancy: PNG / PGM, or the ROS map_server YAML naming one
-    resolution: float = 5.0  # occupancy: length units per pixel (the YAML's wins)
-    origin: list[float] = field(default_factory=lambda: [0.0, 0.0])
-    negate: bool = False
-    occupied_thresh: float = 0.65
-    start: Any = None  # occupancy: [x, y] centre of the start lattice (target: `target`)
 
+
+#: A scenario family: its keys, then those of the procedural families
+#: (:class:`swarm_jax.scenarios.ScenarioSpec`), of the custom family, and of the large scenes
+#: (:class:`swarm_jax.maps.MapSpec`), a key named twice kept where it first comes.
+ScenarioConfig = merged(
+    "ScenarioConfig",
+    "A scenario family. ``family`` is a paper case (``paper_u_trap``, "
+    "``paper_u_trap_printed``, ``paper_wall``), a procedural family (``u_trap``, ``wall``, "
+    "``l_shape``, ``clutter``, ``open``), a large scene (``maze``, ``forest``, ``corridor``, "
+    "``occupancy``) or ``custom`` (explicit ``robots``, ``obstacles``, ``target``).",
+    own(_DrawKeys), mirror(S.ScenarioSpec), own(_CustomKeys), mirror(MP.MapSpec))
 
 #: The :class:`ScenarioConfig` keys only the large-scene families read (left out of a study's
-#: definition for the other families, so that their study ids stay what they were).
-MAP_KEYS: tuple[str, ...] = (
-    "robot_spacing", "point_spacing", "size", "maze_cells", "maze_cell", "tree_spacing",
-    "clearing", "corridor_width", "corridor_turns", "corridor_length", "max_turn_deg", "image",
-    "resolution", "origin", "negate", "occupied_thresh", "start")
+#: definition for the other families, so that their study ids stay what they were): those
+#: of :class:`swarm_jax.maps.MapSpec` that no other part of the scenario config has.
+MAP_KEYS: tuple[str, ...] = tuple(
+    f.name for f in dataclasses.fields(MP.MapSpec)
+    if f.name not in {n for part in (_DrawKeys, S.ScenarioSpec, _CustomKeys)
+                      for n in (g.name for g in dataclasses.fields(part))})
 
 
 @dataclass

@@ -138,6 +138,44 @@ def space_of(sp: dict):
         constraints=tuple(sp["constraints"]), levels=sp.get("levels", 4))
 
 
+#: The nodes of a composed ``swarm-sweep`` config that decide a study's numbers.
+ID_NODES = ("sweep", "model", "gains", "metric", "sim")
+
+#: The keys added to the config after studies had been run without them: ``(node, keys,
+#: enters(node, sim))``, where ``node`` is ``sim``, ``space``, each ``axis`` or each
+#: ``scenario`` of the definition and ``sim`` the study's resolved options. Such a key enters
+#: the definition only where it is read or set away from what every earlier study ran with.
+LATE_KEYS = (
+    ("sim", ("saturation",),  # the hard clamp every study ran before it was an option
+     lambda node, sim: node.get("saturation", "hard") != "hard"),
+    ("sim", ("neighbours", "neighbour_skin"),  # the neighbour path, not the dense one
+     lambda node, sim: sim.neighbours != "dense"),
+    ("axis", ("offset_of",), lambda node, sim: node.get("offset_of") is not None),
+    ("space", ("levels",), lambda node, sim: node["sampler"] == "morris"),
+    ("scenario", MAP_KEYS, lambda node, sim: node["family"] in MP.MAP_FAMILIES),
+)
+
+
+def id_definition(cfg, sim: SimOptions) -> dict:
+    """The definition a study's id hashes (:attr:`swarm_jax.sweep.Study.study_id`) and its
+    manifest records: the resolved :data:`ID_NODES` of ``cfg``, less each key of
+    :data:`LATE_KEYS` where it does not enter (so that the studies defined before it keep
+    their ids), with ``sim.neighbours`` the path ``sim`` takes where it is not the dense one
+    (``cells``, which an ``auto`` resolved to)."""
+    d = {k: _plain(cfg[k]) for k in ID_NODES}
+    space = d["sweep"]["space"]
+    nodes = {"sim": [d["sim"]], "space": [space], "axis": space["axes"],
+             "scenario": d["sweep"]["scenarios"]}
+    for where, keys, enters in LATE_KEYS:
+        for node in nodes[where]:
+            if not enters(node, sim):
+                for k in keys:
+                    node.pop(k, None)
+    if sim.neighbours != "dense":
+        d["sim"]["neighbours"] = "cells"
+    return d
+
+
 def study(cfg):
     """Validate and convert a composed ``swarm-sweep`` config into a :class:`Study`."""
     s = cfg.sweep
@@ -172,29 +210,7 @@ def study(cfg):
     rnames = [rd.name for rd in readings]
     if len(set(rnames)) != len(rnames):
         raise ConfigError(f"sweep.readings: names must be unique, got {rnames}")
-    definition = {k: _plain(cfg[k]) for k in ("sweep", "model", "gains", "metric", "sim")}
-    # options that did not exist when most studies were defined stay out of the definition
-    # where they change nothing, so that those studies keep their ids: the large-scene keys
-    # of the other families, and the neighbour options of a study on the dense path
-    # (and the design keys of the space where they are unset: offsets, Morris levels;
-    # the saturation where it is the hard clamp every study ran before it was an option)
-    if definition["sim"].get("saturation", "hard") == "hard":
-        definition["sim"].pop("saturation", None)
-    dspace = definition["sweep"]["space"]
-    for a in dspace["axes"]:
-        if a.get("offset_of") is None:
-            a.pop("offset_of", None)
-    if dspace["sampler"] != "morris":
-        dspace.pop("levels", None)
-    for sc in definition["sweep"]["scenarios"]:
-        if sc["family"] not in MP.MAP_FAMILIES:
-            for k in MAP_KEYS:
-                sc.pop(k, None)
     sim = _resolve_neighbours(sim, parts)
-    if sim.neighbours == "dense":
-        definition["sim"].pop("neighbours", None)
-        definition["sim"].pop("neighbour_skin", None)
-    else:
-        definition["sim"]["neighbours"] = "cells"
+    definition = id_definition(cfg, sim)
     return Study(name=s.name, space=space, base=base, scenarios=scenario_set(parts),
                  readings=tuple(readings), sim=sim, definition=definition)

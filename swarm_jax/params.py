@@ -6,9 +6,10 @@ Three kinds of inputs are kept apart (see ``docs/architecture.md``):
   compiled program (which reading of an ambiguous equation, which integrator, how many steps).
 * :class:`Params` is a pytree of float arrays only. Thousands of variants differ in it, so every
   leaf may carry a batch shape; nothing in it decides a shape.
-* The scenario (:mod:`swarm_jax.scenarios`) and the state (:mod:`swarm_jax.rollout`) are data.
+* The scenario (:mod:`swarm_jax.scenarios`) and the state (:class:`swarm_jax.swarm.State`) are data.
 
-Symbols follow the paper (Table I); ``docs/parameters.md`` maps every name to its symbol.
+Symbols follow the paper (Table I): each field's comment names its symbol and equation, and
+:data:`swarm_jax.analysis.labels.SYMBOLS` maps every gain to its symbol.
 """
 
 from __future__ import annotations

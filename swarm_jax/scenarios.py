@@ -1,8 +1,8 @@
 """Scenarios: start positions, obstacles and target, as a pytree of arrays.
 
 The paper's two cases are fixed layouts (Sec. IV). Procedural families are pure functions of a
-PRNG key and a static :class:`ScenarioSpec` (``make_u_trap(key, spec)``), so a batch is a
-``vmap`` over keys and any variant is rebuilt from its seed and index.
+PRNG key and a static :class:`ScenarioSpec` (:func:`make_scenario` ``(key, spec)``), so a
+batch is a ``vmap`` over keys and any variant is rebuilt from its seed and index.
 
 Different numbers of robots or obstacles share one compiled program through padding: every
 scenario carries ``robot_mask`` and ``obstacle_mask`` and inactive entries exert and feel no force.

@@ -30,6 +30,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from swarm_jax import names
 from swarm_jax.errors import SwarmJaxError
 from swarm_jax.space import Space
 
@@ -203,7 +204,7 @@ def morris_indices(df: pd.DataFrame, space: Space,
 
 
 def _short(factor: str) -> str:
-    return " - ".join(p.split(".")[-1] for p in factor.split(" - "))
+    return " - ".join(names.leaf(p) for p in factor.split(" - "))
 
 
 def plot_indices(indices: pd.DataFrame, title: str = ""):

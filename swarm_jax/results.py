@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from swarm_jax import names
 from swarm_jax.files import verify, write_sealed
 from swarm_jax.sweep import (
     MANIFEST,
@@ -187,7 +188,7 @@ def load(path, allow_partial: bool = False) -> pd.DataFrame:
 
 
 def param_columns(df: pd.DataFrame) -> list[str]:
-    return [c for c in df.columns if c.split(".")[0] in ("gains", "sim", "metric")]
+    return [c for c in df.columns if names.is_param(c)]
 
 
 def swept_columns(df: pd.DataFrame) -> list[str]:

@@ -239,12 +239,13 @@ def _swarm_sim_config(manifest: dict, row, reading_name: str, model, record_ever
     row, the scenario family of the study with the row's index."""
     from omegaconf import OmegaConf
 
+    from swarm_jax import names
     from swarm_jax.params import PARAM_NAMES
 
     d = manifest["definition"]
     groups = {"gains": {"name": "replay"}, "metric": {"name": "replay"}, "sim": dict(d["sim"])}
     for k in PARAM_NAMES:
-        g, _, leaf = k.partition(".")
+        g, leaf = names.split(k)
         groups[g][leaf] = float(row[k])
     groups["sim"]["record_every"] = record_every
     scenario = next(sc for sc in d["sweep"]["scenarios"] if sc["name"] == row["scenario.name"])

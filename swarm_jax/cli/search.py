@@ -26,8 +26,9 @@ import pandas as pd
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from swarm_jax import files
+from swarm_jax import files, names
 from swarm_jax.cli import hydra_app, log
+from swarm_jax.params import flat_params
 from swarm_jax.search import config as SC
 
 SC.register_search_configs()
@@ -46,13 +47,12 @@ def write_gains_yaml(path: Path, gains: dict, name: str, comment: str) -> None:
 
 
 def _gains_of(problem, row) -> dict:
-    from swarm_jax.params import flat_params
+    """The gains of the point ``row`` (its searched parameters on top of the base), by name."""
+    from swarm_jax.params import replace_flat
 
-    g = {k.split(".", 1)[1]: float(v) for k, v in flat_params(problem.base).items()
-         if k.startswith("gains.")}
-    for n in problem.names:
-        g[n.split(".", 1)[1]] = float(row[n])
-    return g
+    point = replace_flat(problem.base, **{n: float(row[n]) for n in problem.names})
+    return {names.leaf(k): float(v) for k, v in flat_params(point).items()
+            if names.group(k) == "gains"}
 
 
 def _json(v):
@@ -104,8 +104,8 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
     best = hist.best()
 
     # the best point, the front's best by objective, and the base gains, on every set
-    base_x = np.array([[float(getattr(problem.base.gains, n.split(".", 1)[1]))
-                        for n in problem.names]])
+    base = flat_params(problem.base)
+    base_x = np.array([[float(base[n]) for n in problem.names]])
     cand = [("best", best[list(problem.names)].to_numpy(float)[None])]
     top = pareto.sort_values("objective").head(cfg.front_top)
     cand += [(f"front_{i}", r[list(problem.names)].to_numpy(float)[None])
@@ -175,8 +175,8 @@ def _print(summary: dict, out_dir: Path) -> None:
     print(f"\n{summary['study']} / {summary['strategy']}: {summary['evaluations']} evaluations "
           f"({summary['rejected']} infeasible rejected, {summary['diverged_points']} diverged) "
           f"in {summary['wall_seconds']:.1f} s")
-    names = [k for k in b if k.startswith("gains.")]
-    print("best (training): " + ", ".join(f"{k}={num(b[k])}" for k in names)
+    params = [k for k in b if names.is_param(k)]
+    print("best (training): " + ", ".join(f"{k}={num(b[k])}" for k in params)
           + f"  objective={num(b['objective'])} escape={num(b['escape_rate'])} "
           f"formation_error={num(b['formation_error'])}")
     print("held-out and paper cases:")

@@ -41,6 +41,7 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
 from swarm_jax.config import CONFIG_DIR
+from swarm_jax.params import flat_params
 from swarm_jax.search import config as SC
 from swarm_jax.search.problem import SearchError
 from swarm_jax.search.strategies import STRATEGIES, check_budget, run_search
@@ -239,8 +240,8 @@ def main(argv=None) -> pd.DataFrame:
     from swarm_jax.search.problem import make_population_evaluator
 
     held = dataclasses.replace(problem, scenarios=built.heldout)
-    base_x = np.array([float(getattr(problem.base.gains, n.split(".", 1)[1]))
-                       for n in problem.names])
+    base = flat_params(problem.base)
+    base_x = np.array([float(base[n]) for n in problem.names])
     xs = np.stack([*bests, base_x])
     ho = make_population_evaluator(held, len(xs))(xs)
     for i, r in enumerate(rows):

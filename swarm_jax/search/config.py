@@ -22,7 +22,9 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
 from swarm_jax import config as C
+from swarm_jax import names
 from swarm_jax import scenarios as S
+from swarm_jax.params import SimParams
 from swarm_jax.search.objectives import Weights
 from swarm_jax.search.problem import Problem, SearchError
 from swarm_jax.search.strategies import Strategy
@@ -203,9 +205,10 @@ def problem_key(cfg) -> str:
 
     d = {k: C._plain(cfg[k]) for k in ("model", "metric", "sim", "space", "objective")}
     d["train"] = [C._plain(s) for s in cfg.train]
-    g = C._plain(cfg.gains)
-    names = {a["name"].split(".", 1)[1] for a in d["space"]["axes"]}
-    d["gains"] = {k: v for k, v in g.items() if k not in names}
+    d["gains"] = C._plain(cfg.gains)
+    for a in d["space"]["axes"]:  # the searched values stay out, whichever group they lie in
+        g, leaf = names.split(a["name"])
+        d.get(g, {}).pop(leaf, None)
     return json.dumps(d, sort_keys=True, default=str)
 
 
@@ -226,10 +229,10 @@ def evaluate_trial(cfg) -> dict:
     g = C._plain(cfg.gains)
     g.pop("name", None)
     ax = axes(cfg.space)
-    x = np.array([[float(g[a.name.split(".", 1)[1]]) for a in ax]])
     flat = {f"gains.{k}": float(v) for k, v in g.items()}
-    flat.update({f"sim.{k}": float(cfg.sim[k]) for k in ("dt", "v_max", "u_max")})
+    flat.update({f"sim.{f.name}": float(cfg.sim[f.name]) for f in dataclasses.fields(SimParams)})
     flat.update({f"metric.{k}": float(v) for k, v in C._plain(cfg.metric).items() if k != "name"})
+    x = np.array([[flat[a.name] for a in ax]])
     inside = all(a.low <= x[0, j] <= a.high for j, a in enumerate(ax))
     if param_violations(flat) or not inside:
         return {"feasible": False, "objective": float(cfg.infeasible_value)}

@@ -11,6 +11,7 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from swarm_jax import names
 from swarm_jax import neighbours as N
 from swarm_jax import scenarios as S
 from swarm_jax.controller import PAPER, Controller
@@ -69,7 +70,7 @@ def _neighbour_sim(sim: SimOptions, scn: S.Scenario, base: Params, pts: dict) ->
     refused first (:func:`swarm_jax.neighbours.check_params`)."""
     if N.mode(sim, scn.n_robots, scn.n_obstacles) == "dense":
         return N.resolve(sim, scn, base)
-    over = {k: v for k, v in pts.items() if k.startswith(("gains.", "metric."))}
+    over = {k: v for k, v in pts.items() if names.group(k) in ("gains", "metric")}
     sized = replace_flat(base, **over) if over else base
     try:
         N.check_params(sized)

@@ -1,0 +1,35 @@
+"""Dotted parameter names (``gains.c1``, ``sim.dt``, ``metric.goal_radius``): the one place that
+splits them, for the edges that meet them (overrides, axes, table columns). Inside, parameters
+travel as :class:`swarm_jax.params.Params`; :func:`swarm_jax.params.flat_params` and
+:func:`swarm_jax.params.replace_flat` cross between the two."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from swarm_jax.params import Params
+
+#: The groups of :class:`swarm_jax.params.Params`, the first part of every parameter's name.
+GROUPS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
+
+
+def split(name: str) -> tuple[str, str]:
+    """``"gains.c1"`` -> ``("gains", "c1")``; a name with no dot -> ``("", name)``."""
+    group, dot, leaf = name.partition(".")
+    return (group, leaf) if dot else ("", name)
+
+
+def group(name: str) -> str:
+    """``"sim.dt"`` -> ``"sim"`` (``""`` for a name with no dot)."""
+    return split(name)[0]
+
+
+def leaf(name: str) -> str:
+    """``"sim.dt"`` -> ``"dt"`` (the whole name when it has no dot)."""
+    return split(name)[1]
+
+
+def is_param(name: str) -> bool:
+    """Whether ``name`` lies in a parameter group (``gains.``, ``sim.``, ``metric.``): a column
+    of a study's table that holds a parameter."""
+    return group(name) in GROUPS

@@ -58,7 +58,9 @@ from swarm_jax.config.schemas import (
 )
 from swarm_jax.config.sweeps import ID_NODES, LATE_KEYS, execution, id_definition, space_of, study
 
+# The modules first: pdoc lists as submodules of a package only the names in its __all__.
 __all__ = [
+    "convert", "register", "schemas", "sweeps",
     "AxisConfig", "Built", "CONFIG_DIR", "CONFIG_MODULE", "CONFIG_PATH", "CalibrateAppConfig",
     "CalibrationConfig", "ConfigError", "ExecutionConfig", "GainsConfig", "ID_NODES",
     "LATE_KEYS", "MAP_KEYS", "MetricConfig", "ModelConfig", "ReadingConfig", "ScenarioConfig",

@@ -66,8 +66,12 @@ def merged(name: str, doc: str, *sources) -> type:
     for src in sources:
         for f in src:
             fs.setdefault(f[0], f)
-    return dataclasses.make_dataclass(name, list(fs.values()),
-                                      namespace={"__doc__": doc, "__module__": __name__})
+    cls = dataclasses.make_dataclass(name, list(fs.values()),
+                                     namespace={"__doc__": doc, "__module__": __name__})
+    for f in dataclasses.fields(cls):  # a made class has no source: the API reference finds
+        if f.default_factory is not dataclasses.MISSING:  # a field by its class attribute
+            setattr(cls, f.name, f.default_factory())  # (instances get their own, as ever)
+    return cls
 
 
 def schema(name: str, source, defaults, label: str | None = None):

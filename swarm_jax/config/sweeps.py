@@ -135,7 +135,7 @@ def space_of(sp: dict):
                         offset_of=a.get("offset_of"))
                    for a in sp["axes"]),
         sampler=sp["sampler"], n=sp["n"], seed=sp["seed"],
-        constraints=tuple(sp["constraints"]), levels=sp.get("levels", 4))
+        constraints=tuple(sp["constraints"]), levels=sp.get("levels", Space.levels))
 
 
 #: The nodes of a composed ``swarm-sweep`` config that decide a study's numbers.

@@ -64,7 +64,9 @@ from swarm_jax.sweep.study import (
     study_size_problem,
 )
 
+# The modules first: pdoc lists as submodules of a package only the names in its __all__.
 __all__ = [
+    "engine", "files", "layout", "lock", "manifest", "program", "reruns", "study",
     "Execution", "LOCK", "Layout", "MANIFEST", "MAX_STUDY_ROWS", "OUTPUTS",
     "PartialStudyWarning", "RESULTS", "ROW_BYTES", "Reading", "ScenarioSet", "Study",
     "StudyError", "atomic_write_bytes", "check_writable", "chunk_name", "collect",

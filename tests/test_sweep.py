@@ -3,6 +3,7 @@
 import json
 import logging
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -130,12 +131,33 @@ def test_resume_after_kill_9_equals_uninterrupted_run(tmp_path, fault, kept):
     pd.testing.assert_frame_equal(resumed_table, clean_table, check_exact=True)
 
 
+def test_a_program_read_from_the_compilation_cache_is_counted_as_such(tmp_path):
+    """The second study of the same shapes reads its chunk program back from the persistent
+    cache (the test run's): its timing says so, and the log line says loading, not compile."""
+    from swarm_jax.cli.sweep import building
+
+    SW.program._chunk_program.cache_clear()
+    first, _ = _run(tmp_path / "a", 7)
+    SW.program._chunk_program.cache_clear()  # lowered and compiled again, in this process
+    second, _ = _run(tmp_path / "b", 7)
+    t = second["timing"][-1]
+    assert t["programs"] == 1 and t["programs_from_compilation_cache"] == 1
+    assert building(t).startswith("loading ") and "read from the compilation cache" in building(t)
+    assert first["timing"][-1]["programs"] == 1
+    assert building({"compile_seconds": 2.0, "programs": 2,
+                     "programs_from_compilation_cache": 0}) == "compile 2.0 s (2 programs)"
+    assert building({"compile_seconds": 2.0, "programs": 2,
+                     "programs_from_compilation_cache": 1}) == (
+        "compile or load 2.0 s (2 programs, 1 read from the compilation cache)")
+
+
 def test_ci_smoke_cli_outputs(tmp_path):
     cache = tmp_path / "xla_cache"
     r = _cli("sweep=ci_smoke", f"hydra.run.dir={tmp_path}", "execution.progress=false",
              f"execution.compilation_cache={cache}")
     assert r.returncode == 0, r.stderr
     assert any(cache.iterdir())  # the compiled chunk function, for the next run
+    assert re.search(r"compile [\d.]+ s \(1 program\), run ", r.stdout + r.stderr)
     df = R.load(tmp_path)
     assert len(df) == 28 and df["nonfinite"].sum() == 0
     # long enough to show escapes (the calibrated swarm needs 245-320 s), within the limits

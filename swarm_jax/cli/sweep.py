@@ -65,6 +65,19 @@ def record_run(cfg: DictConfig, out_dir: Path, manifest: dict) -> None:
                        OmegaConf.to_yaml(OmegaConf.create(overrides)).encode())
 
 
+def building(timing: dict) -> str:
+    """``compile 5.1 s (1 program)``, or ``loading 0.9 s (1 program read from the compilation
+    cache)``, or both counted, for a run's ``timing`` record of the manifest."""
+    n, c = timing.get("programs", 0), timing.get("programs_from_compilation_cache", 0)
+    what = f"{n} program{'' if n == 1 else 's'}"
+    if c == 0:
+        return f"compile {timing['compile_seconds']:.1f} s ({what})"
+    if c >= n:
+        return f"loading {timing['compile_seconds']:.1f} s ({what} read from the compilation cache)"
+    return (f"compile or load {timing['compile_seconds']:.1f} s ({what}, {c} read from the "
+            "compilation cache)")
+
+
 def run(cfg: DictConfig, out_dir: Path) -> dict:
     from swarm_jax import results as R
     from swarm_jax.sweep import collect, run_study, study_lock
@@ -80,8 +93,8 @@ def run(cfg: DictConfig, out_dir: Path) -> dict:
                              on_accept=lambda m: record_run(cfg, out_dir, m))
         t = manifest["timing"][-1]
         if t["variants"]:
-            log.info("compile %.1f s, run %.1f s, %.3g swarm-steps/s, %.1f%% of wall time "
-                     "outside the compiled rollouts", t["compile_seconds"], t["run_seconds"],
+            log.info("%s, run %.1f s, %.3g swarm-steps/s, %.1f%% of wall time outside the "
+                     "compiled rollouts", building(t), t["run_seconds"],
                      t["swarm_steps_per_second"] or 0, 100 * (t["outside_compiled_share"] or 0))
         if not manifest["complete"]:
             log.warning("incomplete: run the same command again to compute the missing chunks")

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
+from swarm_jax.compiling import compile_clock
 from swarm_jax.metrics import METRIC_NAMES
 from swarm_jax.params import (
     as_arrays,
@@ -210,7 +211,8 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     pts = {k: jnp.asarray(v, dtype) for k, v in points.items()}
     (out_dir / "chunks").mkdir(exist_ok=True)
     timing = {"compile_seconds": 0.0, "run_seconds": 0.0, "io_seconds": 0.0,
-              "variants": 0, "started": time.time()}
+              "variants": 0, "started": time.time(), "programs": 0,
+              "programs_from_compilation_cache": 0}
     bar = None
     if progress and todo:
         from tqdm.auto import tqdm
@@ -229,8 +231,12 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
         t0 = time.perf_counter()
         if bar is not None:  # the bar says why it stands still
             bar.set_postfix_str(f"compiling reading {rd.name}")
-        compiled = fn.lower(base, pts, study.scenarios.batch, idx0, idx0, study.own).compile()
+        with compile_clock() as clock:  # compiled, or read back from the persistent cache
+            compiled = fn.lower(base, pts, study.scenarios.batch, idx0, idx0,
+                                study.own).compile()
         timing["compile_seconds"] += time.perf_counter() - t0
+        timing["programs"] += 1
+        timing["programs_from_compilation_cache"] += clock.cached > 0
         if bar is not None:
             bar.set_postfix_str(f"reading {rd.name}")
         for rr, k in todo:

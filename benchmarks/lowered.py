@@ -11,7 +11,10 @@ without source locations, so that moved lines do not count):
   trajectory (the programs ``swarm-sim``
   runs: the padding, the rollout, the unpadding);
 * ``swarm-sweep`` of the default study, one shard of one chunk (the chunk program every
-  variant of the main job runs; the shard changes which variants run, not the program).
+  variant of the main job runs; the shard changes which variants run, not the program);
+* the neighbour path on the U-trap: ``simulate`` (semi-implicit Euler, and RK4 with its skin
+  guard) and a jitted functional ``step`` of a state from ``init`` (200 steps each: the
+  programs of a long run, shorter loops).
 
 Each revision runs in its own process, from a ``git archive`` of ``REV`` (the base) and from
 the working tree (the target, or ``--target DIR``), with the persistent compilation cache off.
@@ -41,6 +44,22 @@ print("reached", bool(m.reached))
 """
 
 
+CELLS = """
+import jax
+from swarm_jax import neighbours as N, params as P, scenarios as S
+from swarm_jax.rollout import simulate
+from swarm_jax.swarm import init, make_step
+scn, p = S.paper_u_trap(), P.Params()
+for integrator in ("semi_implicit_euler", "rk4"):
+    sim = P.SimOptions(n_steps=200, record_every=20, neighbours="cells", integrator=integrator)
+    m, _ = simulate(p, scn, sim=sim)
+sim = N.resolve(P.SimOptions(neighbours="cells", integrator="rk4"), scn, p)
+state = jax.jit(lambda p, scn: init(scn, p, sim))(p, scn)
+state = jax.jit(make_step(sim=sim))(state, p, scn)
+print("reached", bool(m.reached), "steps", int(state.i))
+"""
+
+
 def _sweep_args(out: Path) -> list[str]:
     # the default study has 13 824 variants in chunks of 2 048: shard 0 of 7 is one chunk
     return [sys.executable, "-m", "swarm_jax.cli.sweep", "shard.count=7", "shard.index=0",
@@ -50,7 +69,8 @@ def _sweep_args(out: Path) -> list[str]:
 def _dump(tree: Path, dump: Path, work: Path) -> None:
     """Run the two entry points from ``tree`` with every lowered program written to ``dump``."""
     for name, cmd in (("simulate", [sys.executable, "-c", SIMULATE]),
-                      ("sweep", _sweep_args(work / "sweep"))):
+                      ("sweep", _sweep_args(work / "sweep")),
+                      ("cells", [sys.executable, "-c", CELLS])):
         env = {**os.environ, "PYTHONPATH": str(tree), "JAX_DUMP_IR_TO": str(dump / name),
                "JAX_DUMP_IR_MODES": "stablehlo", "JAX_INCLUDE_DEBUG_INFO_IN_DUMPS": "false",
                "SWARM_JAX_COMPILATION_CACHE": "", "JAX_PLATFORMS": "cpu"}

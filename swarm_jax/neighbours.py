@@ -520,6 +520,40 @@ def grow(caps: Capacities, bits: int, n: int, m: int) -> Capacities:
         if f in limit and bits & bit})
 
 
+def regrow(sim: SimOptions, bits: int, n: int, m: int) -> SimOptions:
+    """``sim`` for a rerun of variants whose lists overflowed with ``bits``: the capacities
+    they outgrew doubled (:func:`grow`) and, after an RK4 stage left the skin, the skin
+    doubled. ``RuntimeError`` when nothing can grow (the capacities are at the scenario's
+    sizes already)."""
+    grown = grow(sim.capacities, bits, n, m)
+    skin = sim.neighbour_skin * (2.0 if bits & OVERFLOW["skin"] else 1.0)
+    if grown == sim.capacities and skin == sim.neighbour_skin:
+        raise RuntimeError(f"neighbour lists overflow at their largest capacities "
+                           f"({sim.capacities}), flags {bits}")
+    return dataclasses.replace(sim, capacities=grown, neighbour_skin=skin)
+
+
+def rerun_overflows(overflow: np.ndarray, sim: SimOptions, n: int, m: int, rerun) -> int:
+    """The overflow policy of every driver (:func:`swarm_jax.simulate`, the sweep engine):
+    while some variant is flagged in ``overflow`` (``(V,)``, bits of :data:`OVERFLOW`), rerun
+    the flagged ones together under :func:`regrow` of the bits they raised,
+    ``rerun(todo, sim) -> overflow of those variants`` (``todo``: their indices; ``rerun``
+    stores their results). A variant's bits depend neither on its batch nor on capacities it
+    does not outgrow, so its rerun gives the numbers a run with the larger capacities from the
+    start would give. Returns the number of variant reruns; ``RuntimeError`` from
+    :func:`regrow` when the lists cannot grow."""
+    bits = np.asarray(overflow).astype(np.int64)
+    reruns = 0
+    while bits.any():
+        todo = np.flatnonzero(bits)
+        sim = regrow(sim, int(np.bitwise_or.reduce(bits[todo])), n, m)
+        again = np.asarray(rerun(todo, sim)).reshape(-1)[: len(todo)]
+        reruns += len(todo)
+        bits = np.zeros_like(bits)
+        bits[todo] = again
+    return reruns
+
+
 def resolve(sim: SimOptions, scn, params: Params) -> SimOptions:
     """``sim`` with ``neighbours`` decided (``dense`` or ``cells``) and, for cells, the
     capacities sized from the concrete scenario when not given."""

@@ -28,8 +28,8 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cache
-from typing import Literal
+from functools import cache, partial
+from typing import Literal, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -43,8 +43,9 @@ from swarm_jax.controller import PAPER, Controller, Kinematics, World
 from swarm_jax.errors import SwarmJaxError, check_type
 from swarm_jax.params import DEFAULT_MODEL, ModelOptions, Params, SimOptions, as_arrays
 from swarm_jax.params import validate_params as _validate
+from swarm_jax.paths import Dense, Lists, pair_path, world_at
 from swarm_jax.scenarios import Scenario, validate_scenario
-from swarm_jax.swarm import NearStep, advance, minor, world, world_at
+from swarm_jax.swarm import minor, world
 
 #: The batch is padded to a multiple of this many variants (four times the 16 float32 lanes of
 #: AVX-512). The sweep engine sizes its chunks in multiples of it per device.
@@ -94,147 +95,217 @@ def _from_lanes(x: jax.Array, batch: tuple[int, ...], v: int) -> jax.Array:
     return x[0, :v].reshape(batch + x.shape[2:])
 
 
-class _NearStep(NearStep):
-    """The neighbour path's pieces of the scan (:mod:`swarm_jax.neighbours`): refresh the
-    lists and advance the state (:class:`swarm_jax.swarm.NearStep`, what ``swarm_jax.step``
-    runs), sample the fast metrics, update the slow metrics."""
+class Rollout(NamedTuple):
+    """What a rollout returns, batch-major: the :class:`~swarm_jax.metrics.Metrics` (each
+    ``(*B)``), the :class:`Trajectory` (``None`` unless ``sim.record_every``) and, on the
+    neighbour path, ``overflow`` ``(*B)`` int32, the bits of
+    :data:`swarm_jax.neighbours.OVERFLOW` of every variant whose lists outgrew
+    ``sim.capacities`` (those variants' results are not to be used: rerun them,
+    :func:`swarm_jax.neighbours.rerun_overflows`); ``None`` on the dense path."""
 
-    def sample(self, prev: Kinematics, k: Kinematics, w: World, near: N.Near, t):
-        return M.sample_near(prev, k, w, N.obstacle_slots(near, t), N.robot_slots(near, k, w),
-                             self.p)
+    metrics: M.Metrics
+    trajectory: Trajectory | None
+    overflow: jax.Array | None
 
-    def slow(self, ms, k: Kinematics, w: World, t, near: N.Near):
-        return M.update_slow_near(ms, k, w, t, self.p, self.sim.metric_every,
-                                  N.obstacle_slots(near, t), near.lists.obstacle,
-                                  N.robot_slots(near, k, w))
+
+class Steps(NamedTuple):
+    """What the steps of a block carry (robots-first): the state ``k``, the state before it,
+    the accumulators, the sample of the step before (``pending``, folded in one step late) and
+    what the pair path carries (``near``: ``None`` on the dense path)."""
+
+    k: Kinematics
+    prev: Kinematics
+    ms: M.MetricState
+    pending: M.StepSample
+    near: N.Near | None
+
+
+class Blocks(NamedTuple):
+    """What the blocks carry: the steps' carry and the sample of the block's last step
+    (``last``, for the flush after the last block). Its fields lie in this order, ``near``
+    last, so that the scan's carried buffers are in the order they always had."""
+
+    k: Kinematics
+    prev: Kinematics
+    ms: M.MetricState
+    pending: M.StepSample
+    last: M.StepSample
+    near: N.Near | None
+
+    def steps(self) -> Steps:
+        return Steps(self.k, self.prev, self.ms, self.pending, self.near)
+
+
+class _Scan(NamedTuple):
+    """What every step and block of one rollout reads: the pair path (:mod:`swarm_jax.paths`,
+    holding the params and the world at ``t = 0``), the params, that world, the state's dtype
+    and whether the trajectory is recorded."""
+
+    path: Dense | Lists
+    p: Params
+    w0: World
+    dtype: object
+    record: bool
+
+
+def _step(s: _Scan, c: Steps, i) -> tuple[Steps, None]:
+    """One step: fold in the previous step's sample, sample this one, advance the state."""
+    # The fast metrics read only the carry: the state k, the state before it, and the sample
+    # of the step before (accumulated now, one step late, so that it is a buffer and not an
+    # expression XLA:CPU would re-derive in every accumulator). Reading the new state instead
+    # would re-derive the control law inside the metrics' kernels (docs/architecture.md).
+    ms = M.accumulate(c.ms, c.pending, s.p)
+    t = i.astype(s.dtype) * s.p.sim.dt
+    # the lists are made complete for k first: the sample and the step both read them (on
+    # the dense path nothing is traced here)
+    near = s.path.refresh(c.near, c.k, t)
+    pending = s.path.sample(c.prev, c.k, world_at(s.w0, t), near, t)
+    k_new, near = s.path.advance(c.k, i, t, near)
+    return Steps(k_new, c.k, ms, pending, near), None
+
+
+def _block(s: _Scan, c: Blocks, idx) -> tuple[Blocks, Kinematics | None]:
+    """``metric_every`` steps (``idx``: their indices), then the finiteness check and the slow
+    metrics; the block's final state is recorded (when the trajectory is)."""
+    k_start = c.k
+    (k, prev, ms, pending, near), _ = lax.scan(partial(_step, s), c.steps(), idx)
+    ok = jnp.all((jnp.isfinite(k.p) & jnp.isfinite(k.v)) | ~s.w0.rmask, axis=0)
+    # a diverged variant is frozen at its last finite state and flagged; its batch
+    # neighbours are untouched (everything is element-wise in the batch)
+    k = Kinematics(*(jnp.where(ok, a, b) for a, b in zip(k, k_start, strict=True)))
+    prev = Kinematics(*(jnp.where(ok, a, b) for a, b in zip(prev, k_start, strict=True)))
+    ms = ms._replace(nonfinite=ms.nonfinite | ~ok)
+    t = (idx[-1] + 1).astype(s.dtype) * s.p.sim.dt
+    w_t = world_at(s.w0, t)
+    # the sample of the block's last step, carried (so written once) for the flush after the
+    # last block; the next block samples that step again in its own turn
+    near = s.path.refresh(near, k, t)
+    last = s.path.sample(prev, k, w_t, near, t)
+    ms = s.path.slow(ms, k, w_t, t, near)
+    return Blocks(k, prev, ms, pending, last, near), (k if s.record else None)
+
+
+def _trajectory(rec: Kinematics, sim: SimOptions, p: Params, dtype) -> Trajectory:
+    """The recorded block ends ``(n_blocks, n, *B)`` -> every ``record_every``-th step,
+    batch-major."""
+    q = sim.record_every // sim.metric_every
+    rec = jax.tree_util.tree_map(lambda a: a[q - 1::q], rec)  # (T, n, *B)
+    t_rec = jnp.arange(1, rec.p.shape[0] + 1).astype(dtype) * sim.record_every
+    back = lambda a: jnp.moveaxis(a, (0, 1), (-2, -1))  # -> (*B, T, n)  # noqa: E731
+    return Trajectory(t=p.sim.dt[..., None] * t_rec, px=back(rec.p.real),
+                      py=back(rec.p.imag), vx=back(rec.v.real), vy=back(rec.v.imag))
+
+
+def _scan(model: ModelOptions, sim: SimOptions, controller: Controller, p: Params,
+          scn: Scenario, own) -> Rollout:
+    """The rollout on scenario leaves ``(*B, n)`` and params leaves ``(*B)``, any ``B``: the
+    state moved robots-first, ``n_steps / metric_every`` blocks scanned, the metrics
+    finalised."""
+    dtype = scn.robot_x.dtype
+    # positions and velocities packed as complex numbers: one output array per planar
+    # vector, so that XLA:CPU computes each field once (swarm_jax.controller)
+    p0 = lax.complex(minor(scn.robot_x), minor(scn.robot_y))
+    k0 = Kinematics(p0, jnp.zeros_like(p0))
+    w0 = world(scn)
+    path = pair_path(model, sim, p, w0, controller, own)
+    s = _Scan(path, p, w0, dtype, bool(sim.record_every))
+    every = sim.metric_every
+    blocks = jnp.arange(sim.n_steps).reshape(sim.n_steps // every, every)
+    none = M.no_sample(k0.p.shape[1:], dtype)
+    ms0 = path.init_metrics(k0, w0)
+    carry0 = Blocks(k0, k0, ms0, none, none, path.init(k0))
+    end, rec = lax.scan(partial(_block, s), carry0, blocks)
+    w_end = world_at(w0, jnp.asarray(sim.n_steps, dtype) * p.sim.dt)
+    ms = M.accumulate(M.accumulate(end.ms, end.pending, p), end.last, p)  # the last two steps
+    metrics = M.finalize(ms, end.k, w_end, p, sim.n_steps // every, scn.is_trap)
+    traj = _trajectory(rec, sim, p, dtype) if sim.record_every else None
+    return Rollout(metrics, traj, path.overflow(end.near))
+
+
+def _broadcast(params: Params, scn: Scenario) -> tuple[Params, Scenario, tuple[int, ...]]:
+    """Params and scenario broadcast to their common batch ``B`` (params in the scenario's
+    dtype): ``(params (*B), scenario (*B, ...), B)``."""
+    batch = batch_shape(params, scn)
+    dtype = scn.robot_x.dtype
+    scn_nd = scn.robot_x.ndim - 1  # the scenario's own batch rank
+    scn = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, batch + x.shape[scn_nd:]), scn)
+    p = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x, dtype), batch),
+                               params)
+    return p, scn, batch
+
+
+def _minor_axis(model, sim, controller, params: Params, scn: Scenario, own) -> Rollout:
+    """The batch flattened, padded to whole blocks of :data:`LANES` and laid ``(n, 1, V)``
+    (the module's docstring says why), rolled out, and brought back to ``B``."""
+    p, scn, batch = _broadcast(params, scn)
+    v = math.prod(batch)
+    v_pad = -(-v // LANES) * LANES
+    p = jax.tree_util.tree_map(lambda x: _to_lanes(x, 0, v, v_pad), p)
+    scn = jax.tree_util.tree_map(lambda x: _to_lanes(x, x.ndim - len(batch), v, v_pad), scn)
+    out = _scan(model, sim, controller, p, scn, own)
+    return jax.tree_util.tree_map(lambda x: _from_lanes(x, batch, v), out)
+
+
+def _vmap(model, sim, controller, params: Params, scn: Scenario, own) -> Rollout:
+    """``jax.vmap`` of the single-swarm rollout over the flattened batch (the reference)."""
+    p, scn, batch = _broadcast(params, scn)
+    v = math.prod(batch)
+    flat = lambda x: x.reshape((v,) + x.shape[len(batch):])  # noqa: E731
+    out = jax.vmap(partial(_scan, model, sim, controller), in_axes=(0, 0, None))(
+        *jax.tree_util.tree_map(flat, (p, scn)), own)
+    return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
+
+
+BATCHINGS = {"minor_axis": _minor_axis, "vmap": _vmap}
+
+
+def rollout_fn(model: ModelOptions, sim: SimOptions,
+               batching: Literal["minor_axis", "vmap"] = "minor_axis",
+               controller: Controller = PAPER) -> Callable:
+    """Factory of the pure rollout function for the given static options and control law
+    (:class:`swarm_jax.controller.Controller`, default the paper's):
+    ``rollout(params, scenario, own=None) -> Rollout`` (``own``: the controller's own params
+    pytree, shared by the batch). Jit it (or use :func:`simulate`).
+
+    The path is taken as given (:mod:`swarm_jax.paths`): ``sim.neighbours="cells"`` (the
+    neighbour lists) needs ``sim.capacities`` and reports ``Rollout.overflow``; ``auto`` needs
+    concrete inputs to be decided and sized, which the drivers do (:func:`simulate`, the
+    sweep engine, both through :func:`swarm_jax.neighbours.resolve`), so here it runs the
+    dense path.
+    """
+    check_arguments(model=model, sim=sim)
+    if batching not in BATCHINGS:
+        raise SwarmJaxError(f"batching must be 'minor_axis' or 'vmap', got {batching!r}")
+    return partial(_rollout, BATCHINGS[batching], model, sim, controller)
+
+
+def _rollout(batched: Callable, model, sim, controller, params: Params, scn: Scenario,
+             own=None) -> Rollout:
+    return batched(model, sim, controller, params, scn, own)
 
 
 def make_rollout(model: ModelOptions, sim: SimOptions,
                  batching: Literal["minor_axis", "vmap"] = "minor_axis",
                  report_overflow: bool = False, controller: Controller = PAPER) -> Callable:
-    """Factory of the pure rollout function for the given static options and control law
-    (:class:`swarm_jax.controller.Controller`, default the paper's).
-
-    ``rollout(params, scenario, own=None) -> (Metrics, Trajectory | None)`` (``own``: the
-    controller's own params pytree, shared by the batch), or with
-    ``report_overflow`` ``(Metrics, Trajectory | None, overflow)``: ``overflow`` ``(*B)`` int32,
-    the bits of :data:`swarm_jax.neighbours.OVERFLOW` of every variant whose neighbour lists
-    outgrew ``sim.capacities`` (always 0 on the dense path). Those variants' results are not to
-    be used: rerun them with larger capacities (:func:`simulate` does).
-
-    The path is taken as given: ``sim.neighbours="cells"`` (the neighbour lists) needs
-    ``sim.capacities`` and ``report_overflow``; ``auto`` needs concrete inputs to be decided
-    and sized, which the drivers do (:func:`simulate`, the sweep engine, both through
-    :func:`swarm_jax.neighbours.resolve`), so here it runs the dense path.
-    """
-    check_arguments(model=model, sim=sim)
-    if batching not in ("minor_axis", "vmap"):
-        raise SwarmJaxError(f"batching must be 'minor_axis' or 'vmap', got {batching!r}")
-    step_fn = advance(model, sim.integrator, controller, sim.saturation)
-    every = sim.metric_every
-
-    def lanes(p: Params, scn: Scenario, own):
-        """The rollout on scenario leaves ``(*B, n)`` and params leaves ``(*B)``, any ``B``."""
-        dtype = scn.robot_x.dtype
-        p0 = lax.complex(minor(scn.robot_x), minor(scn.robot_y))
-        k0 = Kinematics(p0, jnp.zeros_like(p0))
-        w0 = world(scn)
-        near_step = None
-        if sim.neighbours == "cells":
-            if sim.capacities is None:
-                raise ValueError("sim.neighbours='cells' needs sim.capacities: size them with "
-                                 "swarm_jax.neighbours.resolve(sim, scenario, params), or use "
-                                 "swarm_jax.simulate")
-            if not report_overflow:
-                raise ValueError("the neighbour path can outgrow its capacities: build the "
-                                 "rollout with make_rollout(..., report_overflow=True) and "
-                                 "rerun the flagged variants (swarm_jax.simulate does)")
-            near_step = _NearStep(model, sim, p, w0, controller, own)
-
-        def step(carry, i):
-            # The fast metrics read only the carry: the state k, the state before it, and the
-            # sample of the step before (accumulated now, one step late, so that it is a
-            # buffer and not an expression XLA:CPU would re-derive in every accumulator).
-            # Reading the new state instead would re-derive the control law inside the
-            # metrics' kernels (docs/architecture.md).
-            k, prev, ms, pending, near = carry
-            ms = M.accumulate(ms, pending, p)
-            t = i.astype(dtype) * p.sim.dt
-            if near_step is None:
-                pending = M.sample_step(prev, k, world_at(w0, t))
-                return (step_fn(k, i, p, w0, own), k, ms, pending, None), None
-            # the lists are made complete for k first: the sample and the step both read them
-            near = near_step.refresh(near, k, t)
-            pending = near_step.sample(prev, k, world_at(w0, t), near, t)
-            k_new, near = near_step.advance(k, t, near)
-            return (k_new, k, ms, pending, near), None
-
-        def block(carry, idx):
-            """``every`` steps, then the finiteness check and the slow metrics."""
-            k_start = carry[0]
-            (k, prev, ms, pending, near), _ = lax.scan(step, carry[:4] + carry[5:], idx)
-            ok = jnp.all((jnp.isfinite(k.p) & jnp.isfinite(k.v)) | ~w0.rmask, axis=0)
-            # a diverged variant is frozen at its last finite state and flagged; its batch
-            # neighbours are untouched (everything is element-wise in the batch)
-            k = Kinematics(*(jnp.where(ok, a, b) for a, b in zip(k, k_start, strict=True)))
-            prev = Kinematics(*(jnp.where(ok, a, b) for a, b in zip(prev, k_start, strict=True)))
-            ms = ms._replace(nonfinite=ms.nonfinite | ~ok)
-            t = (idx[-1] + 1).astype(dtype) * p.sim.dt
-            w_t = world_at(w0, t)
-            # the sample of the block's last step, carried (so written once) for the flush
-            # after the last block; the next block samples that step again in its own turn
-            if near_step is None:
-                last = M.sample_step(prev, k, w_t)
-                ms = M.update_slow(ms, k, w_t, t, p, every)
-            else:
-                near = near_step.refresh(near, k, t)
-                last = near_step.sample(prev, k, w_t, near, t)
-                ms = near_step.slow(ms, k, w_t, t, near)
-            return (k, prev, ms, pending, last, near), (k if sim.record_every else None)
-
-        blocks = jnp.arange(sim.n_steps).reshape(sim.n_steps // every, every)
-        none = M.no_sample(k0.p.shape[1:], dtype)
-        if near_step is None:
-            carry0 = (k0, k0, M.init(k0, w0), none, none, None)
-        else:
-            carry0 = (k0, k0, M.init(k0, w0, sim.capacities.robot_slots), none, none,
-                      near_step.init(k0))
-        (k_end, _, ms, pending, last, near), rec = lax.scan(block, carry0, blocks)
-        w_end = world_at(w0, jnp.asarray(sim.n_steps, dtype) * p.sim.dt)
-        ms = M.accumulate(M.accumulate(ms, pending, p), last, p)  # the last two steps
-        metrics = M.finalize(ms, k_end, w_end, p, sim.n_steps // every, scn.is_trap)
-        traj = None
-        if sim.record_every:
-            q = sim.record_every // every
-            rec = jax.tree_util.tree_map(lambda a: a[q - 1::q], rec)  # (T, n, *B)
-            t_rec = jnp.arange(1, rec.p.shape[0] + 1).astype(dtype) * sim.record_every
-            back = lambda a: jnp.moveaxis(a, (0, 1), (-2, -1))  # -> (*B, T, n)  # noqa: E731
-            traj = Trajectory(t=p.sim.dt[..., None] * t_rec, px=back(rec.p.real),
-                              py=back(rec.p.imag), vx=back(rec.v.real), vy=back(rec.v.imag))
-        if not report_overflow:
-            return metrics, traj
-        overflow = jnp.zeros(k0.p.shape[1:], jnp.int32) if near is None else near.overflow
-        return metrics, traj, overflow
+    """:func:`rollout_fn` with its result as a positional tuple, for the callers that unpack
+    it so: ``rollout(params, scenario, own=None) -> (Metrics, Trajectory | None)``, or with
+    ``report_overflow`` ``(Metrics, Trajectory | None, overflow)`` (``overflow`` ``(*B)`` int32,
+    always 0 on the dense path). A cells rollout without ``report_overflow`` is refused: its
+    overflowing variants would pass unseen."""
+    fn = rollout_fn(model, sim, batching, controller)
 
     def rollout(params: Params, scn: Scenario, own=None):
-        batch = batch_shape(params, scn)
-        dtype = scn.robot_x.dtype
-        scn_nd = scn.robot_x.ndim - 1  # the scenario's own batch rank
-        scn = jax.tree_util.tree_map(
-            lambda x: jnp.broadcast_to(x, batch + x.shape[scn_nd:]), scn)
-        p = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x, dtype), batch),
-                                   params)
-        v = math.prod(batch)
-        if batching == "vmap":
-            flat = lambda x: x.reshape((v,) + x.shape[len(batch):])  # noqa: E731
-            out = jax.vmap(lanes, in_axes=(0, 0, None))(
-                *jax.tree_util.tree_map(flat, (p, scn)), own)
-            return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
-        v_pad = -(-v // LANES) * LANES
-        p = jax.tree_util.tree_map(lambda x: _to_lanes(x, 0, v, v_pad), p)
-        scn = jax.tree_util.tree_map(lambda x: _to_lanes(x, x.ndim - len(batch), v, v_pad), scn)
-        out = lanes(p, scn, own)
-        return jax.tree_util.tree_map(lambda x: _from_lanes(x, batch, v), out)
+        if sim.neighbours == "cells" and sim.capacities is not None and not report_overflow:
+            raise ValueError("the neighbour path can outgrow its capacities: build the "
+                             "rollout with make_rollout(..., report_overflow=True) and "
+                             "rerun the flagged variants (swarm_jax.simulate does)")
+        out = fn(params, scn, own)
+        if not report_overflow:
+            return out.metrics, out.trajectory
+        overflow = out.overflow
+        if overflow is None:
+            overflow = jnp.zeros(batch_shape(params, scn), jnp.int32)
+        return out.metrics, out.trajectory, overflow
 
     return rollout
 
@@ -266,8 +337,10 @@ def _simulate_fn(top_level: bool = True) -> Callable:
     top-level program (``top_level``), a plain ``jax.jit`` inside another transformation (JAX
     takes compiler options on the outermost jit only; there the caller's jit decides them)."""
     def run(params, scn, own, model, sim, batching, controller):
-        return make_rollout(model, sim, batching, report_overflow=sim.neighbours == "cells",
-                            controller=controller)(params, scn, own)
+        # a plain tuple out of the program, (metrics, trajectory) or with the overflow bits:
+        # the program's results are named by their place in it (jax.result_info, part of the
+        # program's text), as they always were
+        return tuple(rollout_fn(model, sim, batching, controller)(params, scn, own))
 
     names = ("model", "sim", "batching", "controller")
     return jit(run, static_argnames=names) if top_level else jax.jit(run, static_argnames=names)
@@ -308,12 +381,12 @@ def _run(params, scn, own, model, sim, batching, controller=PAPER, top: bool = T
     padding it would multiply the work)."""
     fn = _simulate_fn(top)
     if batching != "minor_axis" or not top:
-        return fn(params, scn, own, model, sim, batching, controller)
+        return Rollout(*fn(params, scn, own, model, sim, batching, controller))
     batch = batch_shape(params, scn)
     v_pad = -(-math.prod(batch) // LANES) * LANES
     pad, unpad = _lane_fns()
     out = fn(*pad(params, scn, v_pad=v_pad), own, model, sim, batching, controller)
-    return unpad(out, batch=batch)
+    return Rollout(*unpad(out, batch=batch))
 
 
 def _concrete(tree) -> bool:
@@ -394,23 +467,23 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     elif sim.neighbours == "auto":
         sim = dataclasses.replace(sim, neighbours="dense")
     if sim.neighbours == "dense":
-        return _run(params, scn, own, model, sim, batching, controller, top)
+        out = _run(params, scn, own, model, sim, batching, controller, top)
+        return out.metrics, out.trajectory
     if not concrete:
         raise ValueError("sim.neighbours='cells' under jax.jit, jax.vmap or jax.grad: the "
                          "neighbour lists are sized and their overflows rerun from concrete "
                          "inputs; call simulate outside the transformation, or use "
-                         "make_rollout(..., report_overflow=True)")
+                         "rollout_fn (its Rollout.overflow)")
     N.check_params(params)
-    metrics, traj, overflow = _run(params, scn, own, model, sim, batching, controller)
-    return _rerun_overflows(params, scn, model, sim, batching, metrics, traj, overflow,
-                            controller, own)
+    out = _run(params, scn, own, model, sim, batching, controller)
+    return _rerun_overflows(params, scn, model, sim, batching, out, controller, own)
 
 
-def _rerun_overflows(params, scn, model, sim, batching, metrics, traj, overflow,
-                     controller=PAPER, own=None):
-    """Rerun every variant flagged in ``overflow`` with the capacities it outgrew doubled
-    (the skin doubled after an RK4 stage left it), until none is flagged; splice the reruns'
-    results into ``(metrics, traj)``."""
+def _rerun_overflows(params, scn, model, sim, batching, out: Rollout, controller=PAPER,
+                     own=None):
+    """``(metrics, trajectory)`` of ``out`` with every variant flagged in ``out.overflow``
+    rerun alone under :func:`swarm_jax.neighbours.rerun_overflows` (the one policy, the sweep
+    engine's too) and its results spliced in."""
     batch = batch_shape(params, scn)
     v = math.prod(batch)
     flat = lambda x, nd: jnp.reshape(  # noqa: E731
@@ -418,26 +491,18 @@ def _rerun_overflows(params, scn, model, sim, batching, metrics, traj, overflow,
     flat_p = jax.tree_util.tree_map(lambda x: flat(x, 0), params)
     scn_nd = scn.robot_x.ndim - 1
     flat_s = jax.tree_util.tree_map(lambda x: flat(x, x.ndim - scn_nd), scn)
-    out = jax.tree_util.tree_map(lambda x: np.array(jnp.reshape(x, (v,) + x.shape[len(batch):])),
-                                 (metrics, traj))
-    bits = np.asarray(overflow).reshape(v)
-    n, m = scn.n_robots, scn.n_obstacles
-    while bits.any():
-        todo = np.flatnonzero(bits)
-        flags = int(np.bitwise_or.reduce(bits[todo]))
-        grown = N.grow(sim.capacities, flags, n, m)
-        if flags & N.OVERFLOW["skin"]:
-            sim = dataclasses.replace(sim, neighbour_skin=2.0 * sim.neighbour_skin)
-        elif grown == sim.capacities:
-            raise RuntimeError(f"neighbour lists overflow at their largest capacities "
-                               f"({sim.capacities}); flags {flags}")
-        sim = dataclasses.replace(sim, capacities=grown)
-        sub = lambda tree, todo=todo: jax.tree_util.tree_map(  # noqa: E731
-            lambda x: x[jnp.asarray(todo)], tree)
-        m2, t2, o2 = _run(sub(flat_p), sub(flat_s), own, model, sim, batching, controller)
-        for dst, src in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves((m2, t2)),
+    res = jax.tree_util.tree_map(lambda x: np.array(jnp.reshape(x, (v,) + x.shape[len(batch):])),
+                                 (out.metrics, out.trajectory))
+
+    def rerun(todo: np.ndarray, sim: SimOptions) -> np.ndarray:
+        sub = lambda tree: jax.tree_util.tree_map(lambda x: x[jnp.asarray(todo)], tree)  # noqa: E731
+        again = _run(sub(flat_p), sub(flat_s), own, model, sim, batching, controller)
+        for dst, src in zip(jax.tree_util.tree_leaves(res),
+                            jax.tree_util.tree_leaves((again.metrics, again.trajectory)),
                             strict=True):
             dst[todo] = np.asarray(src)
-        bits = np.zeros_like(bits)
-        bits[todo] = np.asarray(o2)
-    return jax.tree_util.tree_map(lambda x: jnp.asarray(x.reshape(batch + x.shape[1:])), out)
+        return np.asarray(again.overflow)
+
+    N.rerun_overflows(np.asarray(out.overflow).reshape(v), sim, scn.n_robots, scn.n_obstacles,
+                      rerun)
+    return jax.tree_util.tree_map(lambda x: jnp.asarray(x.reshape(batch + x.shape[1:])), res)

@@ -46,8 +46,8 @@ import jax.numpy as jnp
 from jax import lax
 
 from swarm_jax import neighbours as N
-from swarm_jax.controller import PAPER, Controller, Kinematics, World, apply
-from swarm_jax.dynamics import INTEGRATORS, SATURATIONS
+from swarm_jax.controller import PAPER, Controller, Kinematics, World
+from swarm_jax.dynamics import INTEGRATORS
 from swarm_jax.errors import SwarmJaxError, check_type
 from swarm_jax.neighbours import Near
 from swarm_jax.params import (
@@ -55,11 +55,11 @@ from swarm_jax.params import (
     Integrator,
     ModelOptions,
     Params,
-    Saturation,
     SimOptions,
     as_arrays,
     validate_params,
 )
+from swarm_jax.paths import Dense, Lists, advance, world_at  # noqa: F401  (re-exported)
 from swarm_jax.scenarios import Scenario
 
 
@@ -150,76 +150,6 @@ def world(scn: Scenario) -> World:
     )
 
 
-def world_at(w0: World, t) -> World:
-    """Moving obstacles and target (eqs. 9, 11: ``v_o``, ``v_t``) advanced to time ``t``."""
-    return w0._replace(ox=w0.ox + w0.ovx * t, oy=w0.oy + w0.ovy * t,
-                       tx=w0.tx + w0.tvx * t, ty=w0.ty + w0.tvy * t)
-
-
-def advance(model: ModelOptions, integrator: Integrator = "semi_implicit_euler",
-            controller: Controller = PAPER, saturation: Saturation = "hard") -> Callable:
-    """``advance(k, i, params, w0, own=None) -> Kinematics``: one step of eq. (1) from step
-    ``i`` under ``controller`` (default the paper's law; ``own`` its own params), in the
-    robots-first layout (``k``: :class:`~swarm_jax.controller.Kinematics` ``(n, *B)``, ``w0``:
-    :func:`world`, params leaves scalars or ``(*B)``). What :func:`make_step` and the rollout's
-    scan both call. ``saturation``: how the limits are imposed (``SimOptions.saturation``)."""
-    integrate, sat = INTEGRATORS[integrator], SATURATIONS[saturation]
-
-    def advance_(k: Kinematics, i, params: Params, w0: World, own=None) -> Kinematics:
-        t = i.astype(k.p.real.dtype) * params.sim.dt
-
-        def accel(k, t):
-            return apply(controller, k, world_at(w0, t), params, own, model)
-
-        return integrate(accel, k, t, params.sim, sat)
-
-    return advance_
-
-
-class NearStep:
-    """One step of eq. (1) on the neighbour path, in the robots-first layout: what
-    :func:`make_step` and the rollout's scan (:mod:`swarm_jax.rollout`) both run.
-
-    ``refresh`` makes the lists complete for the state ``k`` at time ``t`` (with RK4, for the
-    step about to be taken as well); ``advance`` integrates over them and flags an RK4 stage
-    that left the skin. ``params`` leaves scalars or ``(*B)``; ``w0``: :func:`world`;
-    ``controller`` and its ``own`` params: the control law (default the paper's)."""
-
-    def __init__(self, model: ModelOptions, sim: SimOptions, p: Params, w0: World,
-                 controller: Controller = PAPER, own=None):
-        self.model, self.sim, self.p, self.w0 = model, sim, p, w0
-        self.controller, self.own = controller, own
-        self.caps, self.skin = sim.capacities, sim.neighbour_skin
-        self.rk4 = sim.integrator == "rk4"
-        self.integrate = INTEGRATORS[sim.integrator]
-        self.sat = SATURATIONS[sim.saturation]
-
-    def init(self, k: Kinematics) -> N.Near:
-        return N.init(k, self.w0, self.p, self.caps, self.skin)
-
-    def refresh(self, near: N.Near, k: Kinematics, t) -> N.Near:
-        guard = 0.0
-        if self.rk4:  # the stages lie between states: allow for the step about to be taken
-            v2 = jnp.where(self.w0.rmask, k.vx * k.vx + k.vy * k.vy, 0.0)
-            guard = N.RK4_GUARD * self.p.sim.dt * (jnp.sqrt(jnp.max(v2, axis=0))
-                                                   + near.o_speed)
-        return N.refresh(near, k, self.w0, t, self.p, self.caps, self.skin, guard)
-
-    def advance(self, k: Kinematics, t, near: N.Near):
-        stages = []
-
-        def accel(kk, tt):
-            stages.append((kk, tt))
-            w = world_at(self.w0, tt)
-            return apply(self.controller, kk, w, self.p, self.own, self.model,
-                         N.obstacle_slots(near, tt), N.robot_slots(near, kk, w))
-
-        k_new = self.integrate(accel, k, t, self.p.sim, self.sat)
-        for kk, tt in stages[1:]:  # RK4: every stage state must lie within the skin too
-            near = N.flag_stage(near, kk, self.w0, tt, self.skin)
-        return k_new, near
-
-
 def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None = None,
               sim: SimOptions | None = None, controller: Controller = PAPER) -> Callable:
     """Factory of ``step(state, params, scn, own=None) -> State`` for a reading, an
@@ -243,10 +173,9 @@ def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None
         raise SwarmJaxError(f"make_step got integrator={integrator!r} and sim.integrator="
                             f"{sim.integrator!r}: give one of them")
     integrator = integrator or (sim.integrator if sim is not None else "semi_implicit_euler")
-    if sim is not None:
-        sim = dataclasses.replace(sim, integrator=integrator)
-    advance_ = advance(model, integrator, controller,
-                       sim.saturation if sim is not None else "hard")
+    # the options the pair paths read (swarm_jax.paths): sim's, or the dense defaults
+    opts = (SimOptions(integrator=integrator, neighbours="dense") if sim is None
+            else dataclasses.replace(sim, integrator=integrator))
 
     def step(state: State, params: Params, scn: Scenario, own=None) -> State:
         """One step of eq. (1): ``state`` (leaves ``(*B, n)``, batch-major) -> the next
@@ -258,25 +187,30 @@ def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None
             validate_params(params, dtype=scn.robot_x.dtype)  # concrete: c1 < c2 and the rest
         params = as_arrays(params, scn.robot_x.dtype)
         k = Kinematics(minor(state.p), minor(state.v))
-        if not near_path(sim, scn):
-            k = advance_(k, state.i, params, world(scn), own)
-            return State(major(k.p), major(k.v), state.i + 1, state.near)
-        if state.near is None:
-            raise ValueError("the state has no neighbour lists (state.near is None) but "
-                             "sim.neighbours takes the neighbour path: make it with "
-                             "swarm_jax.init(scenario, params, sim)")
-        have = (state.near.lists.obstacle.shape[0], state.near.lists.robot.shape[0])
-        if have != (sim.capacities.obstacle_slots, sim.capacities.robot_slots):
-            raise ValueError(f"state.near holds {have} (obstacle, robot) slots but "
-                             f"sim.capacities has ({sim.capacities.obstacle_slots}, "
-                             f"{sim.capacities.robot_slots}): init the state with this sim")
-        near_step = NearStep(model, sim, params, world(scn), controller, own)
-        t = state.i.astype(k.p.real.dtype) * params.sim.dt
-        near = near_step.refresh(state.near, k, t)
-        k, near = near_step.advance(k, t, near)
+        lists = near_path(sim, scn)
+        if lists:
+            _check_near(state, sim)
+        # the pair path the rollout's scan runs too (swarm_jax.paths), chosen by the shapes
+        path = (Lists if lists else Dense)(model, opts, params, world(scn), controller, own)
+        t = state.i.astype(k.p.real.dtype) * params.sim.dt  # dense: unused, dropped by jit
+        near = path.refresh(state.near, k, t)
+        k, near = path.advance(k, state.i, t, near)
         return State(major(k.p), major(k.v), state.i + 1, near)
 
     return step
+
+
+def _check_near(state: State, sim: SimOptions) -> None:
+    """Refuse a state whose lists are missing or sized for other capacities than ``sim``'s."""
+    if state.near is None:
+        raise ValueError("the state has no neighbour lists (state.near is None) but "
+                         "sim.neighbours takes the neighbour path: make it with "
+                         "swarm_jax.init(scenario, params, sim)")
+    have = (state.near.lists.obstacle.shape[0], state.near.lists.robot.shape[0])
+    if have != (sim.capacities.obstacle_slots, sim.capacities.robot_slots):
+        raise ValueError(f"state.near holds {have} (obstacle, robot) slots but "
+                         f"sim.capacities has ({sim.capacities.obstacle_slots}, "
+                         f"{sim.capacities.robot_slots}): init the state with this sim")
 
 
 def make_swarm(model: ModelOptions = DEFAULT_MODEL, sim: SimOptions | None = None,

@@ -240,6 +240,31 @@ def test_overflow_is_flagged_and_rerun_never_truncated(case, monkeypatch):
     _identical(rerun, cells)
 
 
+def test_the_rerun_policy_grows_what_was_outgrown_until_nothing_is_flagged():
+    """neighbours.rerun_overflows, the policy of simulate and of the sweep engine, driven by a
+    stand-in for the rollout: only the flagged variants are rerun, each time with the
+    capacities their bits name doubled (the skin after an RK4 stage), until none is flagged;
+    at the scenario's sizes it refuses."""
+    caps = Capacities(8, 8, 8, 4)
+    sim = SimOptions(neighbours="cells", capacities=caps, neighbour_skin=2.0)
+    calls = []
+
+    def rerun(todo, sim):
+        calls.append((todo.tolist(), sim.capacities, sim.neighbour_skin))
+        # variant 3 still outgrows its robot slots once; the others fit
+        again = [N.OVERFLOW["robot_slots"] if i == 3 and len(calls) == 1 else 0 for i in todo]
+        return np.asarray(again)
+
+    flags = np.array([0, N.OVERFLOW["robot_slots"], 0, N.OVERFLOW["skin"], 0])
+    assert N.rerun_overflows(flags, sim, 32, 64, rerun) == 3
+    assert calls == [([1, 3], Capacities(8, 8, 8, 8), 4.0),
+                     ([3], Capacities(8, 8, 8, 16), 4.0)]
+    assert N.rerun_overflows(np.zeros(5, int), sim, 32, 64, rerun) == 0 and len(calls) == 2
+    full = dataclasses.replace(sim, capacities=Capacities(64, 64, 32, 31))
+    with pytest.raises(RuntimeError, match="overflow at their largest capacities"):
+        N.rerun_overflows(np.array([N.OVERFLOW["robot_slots"]]), full, 32, 64, rerun)
+
+
 def test_swarms_above_16_robots_meet_no_phantom_contact():
     """Lattice swarms of 17 and 40 robots in open space on the neighbour path (one program:
     the 17 padded to 40): the closest pair of the run is the one their states show, no

@@ -90,35 +90,6 @@ def test_jit_equals_eager(batch):
     _assert_metrics_equal(jitted, eager)
 
 
-def test_same_seed_same_numbers_different_seed_different_layout():
-    spec = S.ScenarioSpec(family="clutter", n_obstacles=8)
-    a, b, c = S.make_batch(spec, 7, 4), S.make_batch(spec, 7, 4), S.make_batch(spec, 8, 4)
-    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
-        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
-    assert not np.allclose(np.asarray(a.obstacle_x), np.asarray(c.obstacle_x))
-    ma, _ = simulate(Params(), a, DEFAULT_MODEL, SHORT)
-    mb, _ = simulate(Params(), b, DEFAULT_MODEL, SHORT)
-    _assert_metrics_identical(ma, mb)
-
-
-def test_padding_4_to_8_robots_gives_same_metrics():
-    scn = sj.paper_u_trap()
-    padded = S.pad(scn, n_robots=8, n_obstacles=14)
-    sim = SimOptions(n_steps=2000)
-    m4, t4 = simulate(Params(), scn, DEFAULT_MODEL, dataclasses.replace(sim, record_every=100))
-    m8, t8 = simulate(Params(), padded, DEFAULT_MODEL, dataclasses.replace(sim, record_every=100))
-    _assert_metrics_equal(m4, m8, rtol=1e-4, atol=1e-3)
-    np.testing.assert_allclose(np.asarray(t4.px), np.asarray(t8.px)[:, :4], rtol=1e-4, atol=1e-3)
-
-
-def test_stack_mixes_sizes_in_one_batch():
-    mixed = S.stack([sj.paper_u_trap(), S.make_batch(S.ScenarioSpec(n_obstacles=20), 0, 2)])
-    assert S.batch_size(mixed) == 3 and mixed.n_obstacles == 20
-    m, _ = simulate(Params(), mixed, DEFAULT_MODEL, SHORT)
-    alone, _ = simulate(Params(), sj.paper_u_trap(), DEFAULT_MODEL, SHORT)
-    _assert_metrics_equal(jax.tree_util.tree_map(lambda x: x[0], m), alone, rtol=1e-4, atol=1e-4)
-
-
 def test_singularities_stay_finite_and_are_counted():
     # robot 1 starts exactly on obstacle 1, robots 2 and 3 coincide
     scn = S.from_points([(100, 100), (50, 50), (50, 50), (60, 40)], [(100, 100), (120, 100)],
@@ -142,20 +113,6 @@ def test_diverging_variant_is_flagged_and_neighbours_untouched():
     alone, _ = simulate(unlimited, sj.paper_u_trap(), DEFAULT_MODEL, SHORT)
     _assert_metrics_identical(jax.tree_util.tree_map(lambda x: x[0], m), alone)
     assert np.isfinite(float(m.min_pair_distance[1]))
-
-
-def test_rk4_and_euler_agree_for_small_steps():
-    scn = sj.paper_wall()
-    sim = SimOptions(n_steps=1000, record_every=1000)
-    _, te = simulate(Params(), scn, DEFAULT_MODEL, sim)
-    _, tr = simulate(Params(), scn, DEFAULT_MODEL, dataclasses.replace(sim, integrator="rk4"))
-    np.testing.assert_allclose(np.asarray(te.px), np.asarray(tr.px), atol=0.5)
-
-
-def test_velocity_limit_holds():
-    p = replace_flat(Params(), **{"sim.v_max": 1.0})
-    _, tr = simulate(p, sj.paper_wall(), DEFAULT_MODEL, SimOptions(n_steps=400, record_every=10))
-    assert float(jnp.max(jnp.hypot(tr.vx, tr.vy))) <= 1.0 + 1e-5
 
 
 def test_moving_target_is_followed():

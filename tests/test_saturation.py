@@ -1,5 +1,6 @@
-"""The smooth saturation of the actuator limits (``SimOptions.saturation``): the function
-itself, the refusal of an unknown value, the hard clamp as the default with the same bits, and
+"""The smooth saturation of the actuator limits (``SimOptions.saturation``; the functions
+themselves are tested with the integrators, ``tests/test_dynamics.py``): the refusal of an
+unknown value, the hard clamp as the default with the same bits, and
 gradients through the limits against central differences on tiny scenes (float64)."""
 
 import jax
@@ -9,52 +10,10 @@ import pytest
 
 import swarm_jax as sj
 from swarm_jax import scenarios as S
-from swarm_jax.dynamics import clip_norm, smooth_knee, smooth_norm
 from swarm_jax.errors import SwarmJaxError
 from swarm_jax.params import limits_name, replace_flat
 
 GAINS = ("gains.c1", "gains.k_tp")
-
-
-def test_smooth_norm_is_the_identity_near_zero_and_tends_to_the_limit():
-    z = jnp.array([1e-3 + 2e-3j, 0.3 - 0.4j, 30.0 + 40.0j, 0j], jnp.complex64)
-    s = np.asarray(smooth_norm(z, 2.0))
-    r = np.abs(np.asarray(z))
-    np.testing.assert_allclose(s[0], np.asarray(z)[0], rtol=1e-6)  # first order: the identity
-    assert np.all(np.abs(s) < 2.0) and abs(abs(s[2]) - 2.0) < 2e-3  # below, and near, the limit
-    np.testing.assert_allclose(np.angle(s[:3]), np.angle(np.asarray(z)[:3]), rtol=1e-6)
-    assert np.abs(s)[1] < r[1]  # it does change a value the hard clamp leaves alone
-    assert np.array_equal(np.asarray(clip_norm(z[1], 2.0)), np.asarray(z[1]))
-    assert np.array_equal(np.asarray(smooth_norm(z, jnp.inf)), np.asarray(z))  # inf: no limit
-
-    def f(xy):  # the map as R^2 -> R^2, differentiated at z = 0 and far beyond the limit
-        w = smooth_norm(jax.lax.complex(xy[0], xy[1]), 2.0)
-        return jnp.stack([w.real, w.imag])
-
-    np.testing.assert_allclose(jax.jacfwd(f)(jnp.zeros(2)), np.eye(2), atol=1e-7)
-    far = np.asarray(jax.jacfwd(f)(jnp.array([300.0, 400.0])))
-    assert np.isfinite(far).all() and np.abs(far).max() > 0
-
-
-def test_the_velocity_knee_is_the_identity_below_it_and_no_drag_above():
-    z = jnp.array([1.0 + 1.0j, 1.79 + 0.0j, 1.9 + 0.0j, 300.0 + 400.0j], jnp.complex64)
-    s = np.asarray(smooth_knee(z, 2.0))
-    assert np.array_equal(s[:2], np.asarray(z)[:2])  # up to 0.9 v_max: untouched
-    assert 1.8 < abs(s[2]) < 1.9 and 1.99 < abs(s[3]) <= 2.0  # float32: 2 - 1e-8 rounds to 2
-    assert np.array_equal(np.asarray(smooth_knee(z, jnp.inf)), np.asarray(z))
-    d = jax.grad(lambda r: jnp.abs(smooth_knee(jax.lax.complex(r, 0.0), 2.0)))
-    assert float(d(1.8)) == pytest.approx(1.0) and 0 < float(d(2.5)) < 1  # C1 at the knee
-
-    def cruise(sat, steps=4000):  # speed under a constant |u| = u_max after 200 s
-        v = jnp.float32(0.0)
-        for _ in range(steps // 100):
-            v = jax.lax.fori_loop(0, 100, lambda _, v: jnp.abs(sat(
-                jax.lax.complex(v + 0.25 * 0.05, 0.0), 2.0)), v)
-        return float(v)
-
-    # a map that shrinks every value, applied on every step, is a drag: (2 L^2 u dt)^(1/3)
-    assert cruise(smooth_norm) == pytest.approx((2 * 4 * 0.25 * 0.05) ** (1 / 3), rel=0.05)
-    assert 1.85 < cruise(smooth_knee) < 2.0  # the knee: close to v_max
 
 
 def test_an_unknown_saturation_is_refused_naming_the_key():

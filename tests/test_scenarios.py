@@ -1,0 +1,119 @@
+"""Scenarios (``swarm_jax.scenarios``): built from points with their masks, the paper's two
+cases, procedural families pure in their key, padding and stacking invisible to the results."""
+
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+import swarm_jax as sj
+from swarm_jax import scenarios as S
+from swarm_jax.params import DEFAULT_MODEL, Params, SimOptions
+from swarm_jax.rollout import simulate
+
+SHORT = SimOptions(n_steps=600, metric_every=10)
+
+
+def _metrics_np(m):
+    return {k: np.asarray(v) for k, v in vars(m).items()}
+
+
+def _assert_metrics_equal(a, b, rtol=1e-5, atol=1e-5):
+    a, b = _metrics_np(a), _metrics_np(b)
+    for k in a:
+        np.testing.assert_allclose(a[k].astype(float), b[k].astype(float), rtol=rtol, atol=atol,
+                                   err_msg=k, equal_nan=True)
+
+
+def _assert_metrics_identical(a, b, where=""):
+    """Every metric the same bits (NaN where NaN)."""
+    a, b = _metrics_np(a), _metrics_np(b)
+    for k in a:
+        assert np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f"), f"{k} {where}"
+
+
+def test_from_points_lays_out_robots_obstacles_and_target_with_their_masks():
+    scn = S.from_points([(0, 0), (10, 0), (0, 10)], [(50, 50), (60, 50)], (100, 90),
+                        rotation=-1.0)
+    assert (scn.n_robots, scn.n_obstacles) == (3, 2)
+    np.testing.assert_array_equal(np.asarray(scn.robot_x), [0, 10, 0])
+    np.testing.assert_array_equal(np.asarray(scn.obstacle_y), [50, 50])
+    assert bool(np.all(scn.robot_mask)) and bool(np.all(scn.obstacle_mask))
+    assert (float(scn.target_x), float(scn.target_y)) == (100.0, 90.0)
+    np.testing.assert_array_equal(np.asarray(scn.rotation_dir), [-1.0, -1.0])
+    assert float(scn.target_vx) == 0.0 and bool(np.all(np.asarray(scn.obstacle_vx) == 0))
+
+
+def test_the_paper_cases_are_four_robots_and_the_corrected_u_differs_from_the_printed():
+    u, printed, wall = S.paper_u_trap(), S.paper_u_trap(corrected=False), S.paper_wall()
+    assert u.n_robots == wall.n_robots == 4 and float(u.is_trap) == 1.0
+    np.testing.assert_array_equal(np.asarray(u.robot_x), [r[0] for r in S.PAPER_ROBOTS_U])
+    assert (float(u.target_x), float(u.target_y)) == S.PAPER_U_TARGET
+    same = (np.array_equal(np.asarray(u.obstacle_x), np.asarray(printed.obstacle_x))
+            and np.array_equal(np.asarray(u.obstacle_y), np.asarray(printed.obstacle_y)))
+    assert not same
+
+
+@pytest.mark.parametrize("family", ["u_trap", "open"])  # clutter: below; each one compiles
+def test_a_family_is_a_pure_function_of_its_seed(family):
+    spec = S.ScenarioSpec(family=family, n_robots=3, n_obstacles=8)
+    a, b = S.make_batch(spec, 5, 2), S.make_batch(spec, 5, 2)  # one compiled program
+    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
+        assert np.array_equal(np.asarray(x), np.asarray(y))
+    assert (a.n_robots, a.n_obstacles, S.batch_size(a)) == (3, 8, 2)
+    S.validate_scenario(a)  # every family builds scenarios the simulator takes
+    assert not np.array_equal(np.asarray(a.robot_x[0]), np.asarray(a.robot_x[1]))
+
+
+def test_a_batchs_scenario_i_does_not_depend_on_the_batch_size():
+    # scenario i is drawn from fold_in(PRNGKey(seed), i), whatever the count
+    spec = S.ScenarioSpec(family="u_trap", n_robots=3, n_obstacles=8)
+    two, one = S.make_batch(spec, 5, 2), S.make_batch(spec, 5, 1)
+    for x, y in zip(jax.tree_util.tree_leaves(S.take(two, 0)),
+                    jax.tree_util.tree_leaves(S.take(one, 0)), strict=True):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-6)
+
+
+def test_pad_appends_masked_robots_and_obstacles_and_keeps_the_rest():
+    scn = S.paper_u_trap()
+    p = S.pad(scn, n_robots=6, n_obstacles=scn.n_obstacles + 3)
+    assert (p.n_robots, p.n_obstacles) == (6, scn.n_obstacles + 3)
+    np.testing.assert_array_equal(np.asarray(p.robot_x)[:4], np.asarray(scn.robot_x))
+    np.testing.assert_array_equal(np.asarray(p.robot_mask), [True] * 4 + [False] * 2)
+    assert not np.asarray(p.obstacle_mask)[-3:].any()
+    # padded robots sit apart from each other (no coincident pair to divide by zero)
+    assert len(set(np.asarray(p.robot_x)[4:].tolist())) == 2
+    with pytest.raises(sj.errors.SwarmJaxError, match="cannot pad"):
+        S.pad(scn, n_robots=3, n_obstacles=scn.n_obstacles)
+
+
+def test_same_seed_same_numbers_different_seed_different_layout():
+    spec = S.ScenarioSpec(family="clutter", n_obstacles=8)
+    a, b, c = S.make_batch(spec, 7, 4), S.make_batch(spec, 7, 4), S.make_batch(spec, 8, 4)
+    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert not np.allclose(np.asarray(a.obstacle_x), np.asarray(c.obstacle_x))
+    ma, _ = simulate(Params(), a, DEFAULT_MODEL, SHORT)
+    mb, _ = simulate(Params(), b, DEFAULT_MODEL, SHORT)
+    _assert_metrics_identical(ma, mb)
+
+
+def test_padding_4_to_8_robots_gives_same_metrics():
+    scn = sj.paper_u_trap()
+    padded = S.pad(scn, n_robots=8, n_obstacles=14)
+    sim = SimOptions(n_steps=2000)
+    m4, t4 = simulate(Params(), scn, DEFAULT_MODEL, dataclasses.replace(sim, record_every=100))
+    m8, t8 = simulate(Params(), padded, DEFAULT_MODEL, dataclasses.replace(sim, record_every=100))
+    _assert_metrics_equal(m4, m8, rtol=1e-4, atol=1e-3)
+    np.testing.assert_allclose(np.asarray(t4.px), np.asarray(t8.px)[:, :4], rtol=1e-4, atol=1e-3)
+
+
+def test_stack_mixes_sizes_in_one_batch():
+    mixed = S.stack([sj.paper_u_trap(), S.make_batch(S.ScenarioSpec(n_obstacles=20), 0, 2)])
+    assert S.batch_size(mixed) == 3 and mixed.n_obstacles == 20
+    m, _ = simulate(Params(), mixed, DEFAULT_MODEL, SHORT)
+    alone, _ = simulate(Params(), sj.paper_u_trap(), DEFAULT_MODEL, SHORT)
+    _assert_metrics_equal(jax.tree_util.tree_map(lambda x: x[0], m), alone, rtol=1e-4, atol=1e-4)
+
+

@@ -520,15 +520,19 @@ def grow(caps: Capacities, bits: int, n: int, m: int) -> Capacities:
         if f in limit and bits & bit})
 
 
+class CapacityError(RuntimeError):
+    """The neighbour lists overflow at the largest capacities the scenario allows."""
+
+
 def regrow(sim: SimOptions, bits: int, n: int, m: int) -> SimOptions:
     """``sim`` for a rerun of variants whose lists overflowed with ``bits``: the capacities
     they outgrew doubled (:func:`grow`) and, after an RK4 stage left the skin, the skin
-    doubled. ``RuntimeError`` when nothing can grow (the capacities are at the scenario's
-    sizes already)."""
+    doubled. :class:`CapacityError` when nothing can grow (the capacities are at the
+    scenario's sizes already)."""
     grown = grow(sim.capacities, bits, n, m)
     skin = sim.neighbour_skin * (2.0 if bits & OVERFLOW["skin"] else 1.0)
     if grown == sim.capacities and skin == sim.neighbour_skin:
-        raise RuntimeError(f"neighbour lists overflow at their largest capacities "
+        raise CapacityError(f"neighbour lists overflow at their largest capacities "
                            f"({sim.capacities}), flags {bits}")
     return dataclasses.replace(sim, capacities=grown, neighbour_skin=skin)
 
@@ -540,8 +544,8 @@ def rerun_overflows(overflow: np.ndarray, sim: SimOptions, n: int, m: int, rerun
     ``rerun(todo, sim) -> overflow of those variants`` (``todo``: their indices; ``rerun``
     stores their results). A variant's bits depend neither on its batch nor on capacities it
     does not outgrow, so its rerun gives the numbers a run with the larger capacities from the
-    start would give. Returns the number of variant reruns; ``RuntimeError`` from
-    :func:`regrow` when the lists cannot grow."""
+    start would give. Returns the number of variant reruns; :class:`CapacityError` (from
+    :func:`regrow`) when the lists cannot grow."""
     bits = np.asarray(overflow).astype(np.int64)
     reruns = 0
     while bits.any():

@@ -1,8 +1,15 @@
 """Rollouts: ``lax.scan`` over the swarm step, metrics reduced in the carry.
 
-``make_rollout(model, sim)`` closes over the static options and returns a pure function
-``rollout(params, scenario) -> (Metrics, Trajectory | None)``; jit it (or use :func:`simulate`).
-Its scan body is :func:`swarm_jax.swarm.advance`, the function ``swarm_jax.step`` calls.
+``rollout_fn(model, sim)`` closes over the static options and returns a pure function
+``rollout(params, scenario, own=None) -> Rollout`` (metrics, trajectory or ``None``, overflow
+bits or ``None``); jit it (or use :func:`simulate`). :func:`make_rollout` is the same rollout
+with its result as a positional tuple, for the callers that unpack it so.
+
+The scan is written as named pieces: ``_scan`` scans ``n_steps / metric_every`` blocks
+(``_block``: the steps, then the finiteness check and the slow metrics), each a scan of
+steps (``_step``), carrying :class:`Blocks` and :class:`Steps`. Every pair sum of a step
+and of the metrics goes through the pair path (:mod:`swarm_jax.paths`: dense, or the
+neighbour lists), the code ``swarm_jax.step`` runs too.
 
 Inputs are batch-major as a user holds them: a batch of scenarios from ``vmap`` over keys has
 leaves ``(V, n)``; params leaves are scalars or ``(V,)``; a single scenario broadcasts against a

@@ -19,7 +19,8 @@ The neighbour path. ``make_step(model, sim=sim)`` with ``sim.neighbours`` ``cell
 ``auto`` on a large scene: :func:`swarm_jax.neighbours.mode`) sums the obstacle and link terms
 over each robot's neighbour lists (:mod:`swarm_jax.neighbours`), which the state then carries
 (``State.near``, made by ``init(scn, params, sim)``) and the step refreshes as the robots move,
-with the code the rollout runs (:class:`NearStep`). The capacities are static:
+with the code the rollout runs (the pair path, :class:`swarm_jax.paths.Lists`; the dense
+path is :class:`swarm_jax.paths.Dense`). The capacities are static:
 ``sim = swarm_jax.neighbours.resolve(sim, scn, params)`` sizes them. A variant whose lists
 outgrew them is flagged in ``state.near.overflow`` (bits of
 :data:`swarm_jax.neighbours.OVERFLOW`): its states are not to be used; rerun it with
@@ -32,7 +33,7 @@ Layouts. A user holds arrays *batch-major*, as :class:`~swarm_jax.scenarios.Scen
 robot positions ``(*B, n)``. The control law is written robots-first, ``(n, *B)``, so that the
 batch lies on the minor axis where XLA vectorises it (:mod:`swarm_jax.controller`). ``step``
 converts between the two (nothing to do for one swarm); the rollout converts once, before its
-scan, and calls :func:`advance` on the robots-first arrays.
+scan, and its steps call the same pair path on the robots-first arrays.
 """
 
 # (no postponed annotations here: the NamedTuple's field types must be real objects for the

@@ -261,7 +261,7 @@ def test_the_rerun_policy_grows_what_was_outgrown_until_nothing_is_flagged():
                      ([3], Capacities(8, 8, 8, 16), 4.0)]
     assert N.rerun_overflows(np.zeros(5, int), sim, 32, 64, rerun) == 0 and len(calls) == 2
     full = dataclasses.replace(sim, capacities=Capacities(64, 64, 32, 31))
-    with pytest.raises(RuntimeError, match="overflow at their largest capacities"):
+    with pytest.raises(N.CapacityError, match="overflow at their largest capacities"):
         N.rerun_overflows(np.array([N.OVERFLOW["robot_slots"]]), full, 32, 64, rerun)
 
 

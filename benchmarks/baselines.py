@@ -224,7 +224,7 @@ def run_jax(params, scn, n_steps: int):
     compile_s = time.perf_counter() - t0
 
     def call():
-        _, traj = compiled(params, scn)
+        traj = compiled(params, scn).trajectory
         jax.block_until_ready(traj)
         return np.asarray(traj.px[..., -1, :]), np.asarray(traj.py[..., -1, :])
 
@@ -265,7 +265,7 @@ def shadow_check(params, scn, n_steps: int, every: int = 10, loop_count: int = 4
     from swarm_jax.rollout import jit, make_rollout
 
     sim = SimOptions(n_steps=n_steps, metric_every=every, record_every=every)
-    _, tr = jit(make_rollout(MODEL, sim))(params, scn)
+    tr = jit(make_rollout(MODEL, sim))(params, scn).trajectory
     rec = [np.asarray(a) for a in (tr.px, tr.py, tr.vx, tr.vy)]  # (V, T, n)
     x0 = np.asarray(scn.robot_x)
     start = [np.concatenate([a0[:, None], a[:, :-1]], axis=1) for a0, a in

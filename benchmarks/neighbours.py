@@ -103,7 +103,7 @@ def measure(model, sim, params, scn, repeats: int) -> dict:
     from swarm_jax.rollout import jit, make_rollout
 
     cells = sim.neighbours == "cells"
-    fn = jit(make_rollout(model, sim, report_overflow=cells))
+    fn = jit(make_rollout(model, sim))
     t0 = time.perf_counter()
     compiled = fn.lower(params, scn).compile()
     compile_s = time.perf_counter() - t0
@@ -117,7 +117,7 @@ def measure(model, sim, params, scn, repeats: int) -> dict:
         import numpy as np
 
         rec["capacities"] = dataclasses.asdict(sim.capacities)
-        rec["overflowed_variants"] = int(np.count_nonzero(np.asarray(out[2])))
+        rec["overflowed_variants"] = int(np.count_nonzero(np.asarray(out.overflow)))
     return rec
 
 

@@ -1,9 +1,8 @@
 """Rollouts: ``lax.scan`` over the swarm step, metrics reduced in the carry.
 
-``rollout_fn(model, sim)`` closes over the static options and returns a pure function
+``make_rollout(model, sim)`` closes over the static options and returns a pure function
 ``rollout(params, scenario, own=None) -> Rollout`` (metrics, trajectory or ``None``, overflow
-bits or ``None``); jit it (or use :func:`simulate`). :func:`make_rollout` is the same rollout
-with its result as a positional tuple, for the callers that unpack it so.
+bits or ``None``); jit it (or use :func:`simulate`).
 
 The scan is written as named pieces: ``_scan`` scans ``n_steps / metric_every`` blocks
 (``_block``: the steps, then the finiteness check and the slow metrics), each a scan of
@@ -266,9 +265,9 @@ def _vmap(model, sim, controller, params: Params, scn: Scenario, own) -> Rollout
 BATCHINGS = {"minor_axis": _minor_axis, "vmap": _vmap}
 
 
-def rollout_fn(model: ModelOptions, sim: SimOptions,
-               batching: Literal["minor_axis", "vmap"] = "minor_axis",
-               controller: Controller = PAPER) -> Callable:
+def make_rollout(model: ModelOptions, sim: SimOptions,
+                 batching: Literal["minor_axis", "vmap"] = "minor_axis",
+                 controller: Controller = PAPER) -> Callable:
     """Factory of the pure rollout function for the given static options and control law
     (:class:`swarm_jax.controller.Controller`, default the paper's):
     ``rollout(params, scenario, own=None) -> Rollout`` (``own``: the controller's own params
@@ -289,32 +288,6 @@ def rollout_fn(model: ModelOptions, sim: SimOptions,
 def _rollout(batched: Callable, model, sim, controller, params: Params, scn: Scenario,
              own=None) -> Rollout:
     return batched(model, sim, controller, params, scn, own)
-
-
-def make_rollout(model: ModelOptions, sim: SimOptions,
-                 batching: Literal["minor_axis", "vmap"] = "minor_axis",
-                 report_overflow: bool = False, controller: Controller = PAPER) -> Callable:
-    """:func:`rollout_fn` with its result as a positional tuple, for the callers that unpack
-    it so: ``rollout(params, scenario, own=None) -> (Metrics, Trajectory | None)``, or with
-    ``report_overflow`` ``(Metrics, Trajectory | None, overflow)`` (``overflow`` ``(*B)`` int32,
-    always 0 on the dense path). A cells rollout without ``report_overflow`` is refused: its
-    overflowing variants would pass unseen."""
-    fn = rollout_fn(model, sim, batching, controller)
-
-    def rollout(params: Params, scn: Scenario, own=None):
-        if sim.neighbours == "cells" and sim.capacities is not None and not report_overflow:
-            raise ValueError("the neighbour path can outgrow its capacities: build the "
-                             "rollout with make_rollout(..., report_overflow=True) and "
-                             "rerun the flagged variants (swarm_jax.simulate does)")
-        out = fn(params, scn, own)
-        if not report_overflow:
-            return out.metrics, out.trajectory
-        overflow = out.overflow
-        if overflow is None:
-            overflow = jnp.zeros(batch_shape(params, scn), jnp.int32)
-        return out.metrics, out.trajectory, overflow
-
-    return rollout
 
 
 #: XLA compiler options for the programs that run the rollout, by backend (:func:`jit`).
@@ -347,7 +320,7 @@ def _simulate_fn(top_level: bool = True) -> Callable:
         # a plain tuple out of the program, (metrics, trajectory) or with the overflow bits:
         # the program's results are named by their place in it (jax.result_info, part of the
         # program's text), as they always were
-        return tuple(rollout_fn(model, sim, batching, controller)(params, scn, own))
+        return tuple(make_rollout(model, sim, batching, controller)(params, scn, own))
 
     names = ("model", "sim", "batching", "controller")
     return jit(run, static_argnames=names) if top_level else jax.jit(run, static_argnames=names)
@@ -480,7 +453,7 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
         raise ValueError("sim.neighbours='cells' under jax.jit, jax.vmap or jax.grad: the "
                          "neighbour lists are sized and their overflows rerun from concrete "
                          "inputs; call simulate outside the transformation, or use "
-                         "rollout_fn (its Rollout.overflow)")
+                         "make_rollout (its Rollout.overflow)")
     N.check_params(params)
     out = _run(params, scn, own, model, sim, batching, controller)
     return _rerun_overflows(params, scn, model, sim, batching, out, controller, own)

@@ -288,7 +288,7 @@ def test_swarms_above_16_robots_meet_no_phantom_contact():
 
 
 def test_the_raw_rollout_reports_overflow_per_variant():
-    """make_rollout(report_overflow=True) flags exactly the variants whose lists outgrow a
+    """make_rollout's Rollout.overflow flags exactly the variants whose lists outgrow a
     capacity (here: one scene with a tight cluster of robots, one with a sparse lattice)."""
     tight = S.from_points(np.asarray(S.lattice(9, 4.0)), [(500.0, 0.0)], (600.0, 0.0))
     loose = S.from_points(np.asarray(S.lattice(9, 60.0)), [(500.0, 0.0)], (600.0, 0.0))
@@ -296,7 +296,7 @@ def test_the_raw_rollout_reports_overflow_per_variant():
     p = params(2)
     sim = SimOptions(n_steps=20, metric_every=10, neighbours="cells",
                      capacities=Capacities(8, 8, 8, 2))
-    _, _, overflow = jax.jit(make_rollout(DEFAULT_MODEL, sim, report_overflow=True))(p, scn)
+    overflow = jax.jit(make_rollout(DEFAULT_MODEL, sim))(p, scn).overflow
     bits = np.asarray(overflow)
     assert bits[0] & N.OVERFLOW["robot_slots"] and bits[1] == 0
 
@@ -398,13 +398,9 @@ def test_bad_capacities_and_radii_are_refused_before_compute():
     with pytest.raises(ValueError, match="sim.capacities.robot_slots must be a positive"):
         Capacities(8, 8, 8, 0)
     with pytest.raises(ValueError, match="needs sim.capacities"):
-        jax.eval_shape(make_rollout(DEFAULT_MODEL, SimOptions(n_steps=10, neighbours="cells"),
-                                    report_overflow=True), Params(), sj.paper_u_trap())
-    caps = Capacities(8, 8, 8, 3)
-    with pytest.raises(ValueError, match="report_overflow=True"):
-        jax.eval_shape(make_rollout(DEFAULT_MODEL, SimOptions(n_steps=10, neighbours="cells",
-                                                              capacities=caps)),
+        jax.eval_shape(make_rollout(DEFAULT_MODEL, SimOptions(n_steps=10, neighbours="cells")),
                        Params(), sj.paper_u_trap())
+    caps = Capacities(8, 8, 8, 3)
     big = MP.make_map(jax.random.PRNGKey(0), MP.MapSpec(family="forest", n_robots=64))
     with pytest.raises(ValueError, match="sim.capacities is None but sim.neighbours='cells'"):
         sj.init(big, Params(), SimOptions(neighbours="cells"))

@@ -84,9 +84,9 @@ def test_jit_equals_eager(batch):
     rollout = make_rollout(DEFAULT_MODEL, SimOptions(n_steps=20, metric_every=10))
     p = as_arrays(Params())
     scn = S.take(batch, 0)
-    jitted, _ = jax.jit(rollout)(p, scn)
+    jitted = jax.jit(rollout)(p, scn).metrics
     with jax.disable_jit():
-        eager, _ = rollout(p, scn)
+        eager = rollout(p, scn).metrics
     _assert_metrics_equal(jitted, eager)
 
 

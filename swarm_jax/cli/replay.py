@@ -317,7 +317,7 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
                 jnp.asarray(s_idx[rows_p], jnp.int32))
         t0 = time.perf_counter()
         with compile_clock() as clock:
-            metrics, traj = fn(*args)
+            metrics, traj, _ = fn(*args)
             metrics, traj = jax.tree_util.tree_map(lambda x, v=v: np.asarray(x)[:v],
                                                    (metrics, traj))
         say(f"reading {rd.name}: {clock.done(time.perf_counter() - t0)}")

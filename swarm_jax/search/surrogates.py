@@ -96,7 +96,7 @@ def make_evaluate(model: ModelOptions, sim: SimOptions,
     rollout = make_rollout(model, dataclasses.replace(sim, record_every=sim.metric_every))
 
     def evaluate(params: Params, scn: Scenario) -> dict:
-        metrics, traj = rollout(params, scn)
+        metrics, traj, _ = rollout(params, scn)
         out = {k: getattr(metrics, k) for k in METRIC_NAMES}
         dtype = scn.robot_x.dtype
         batch = scn.robot_x.shape[:-1]

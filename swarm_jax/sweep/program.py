@@ -35,13 +35,13 @@ def make_chunk_fn(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
     ``(Metrics (C,), overflow (C,))``: the variants flagged in ``overflow`` outgrew the
     capacities and are rerun by the engine (:func:`_rerun_overflows`)."""
     cells = sim.neighbours == "cells"
-    rollout = make_rollout(model, sim, report_overflow=cells, controller=controller)
+    rollout = make_rollout(model, sim, controller=controller)
 
     def chunk(base: Params, points: dict, scn: S.Scenario, p_idx, s_idx, own=None):
         over = {k: points[k][p_idx] for k in swept}
         params = replace_flat(base, **over) if over else base
         out = rollout(params, jax.tree_util.tree_map(lambda x: x[s_idx], scn), own)
-        return (out[0], out[2]) if cells else out[0]
+        return (out.metrics, out.overflow) if cells else out.metrics
 
     return chunk
 

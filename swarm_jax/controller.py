@@ -32,7 +32,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from swarm_jax import fields as F
-from swarm_jax.pairwise import fold, robot_sum
+from swarm_jax.pairwise import fold, over_robots, robot_sum
 from swarm_jax.params import Gains, ModelOptions
 
 
@@ -100,12 +100,13 @@ def target_term(k: Kinematics, w: World, g: Gains):
 
 
 def obstacle_term(k: Kinematics, w: World, g: Gains, field_t, opts: ModelOptions,
-                  slots: Slots | None = None) -> jax.Array:
+                  slots: Slots | None = None, robots: Slots | None = None) -> jax.Array:
     """``f_i^o`` of eq. (11): repulsion (14) + rotation (15)-(20) + damping, shared by the swarm.
 
     Returns the term for every robot, complex ``(n, *B)``. ``slots``: each robot's candidate
     obstacles (``ox, oy`` at time t, ``ovx, ovy, omask, c_or``, each ``(K, n, *B)``) instead of
-    every obstacle of ``w``.
+    every obstacle of ``w``. ``robots``: each robot's candidate neighbours (the link term's
+    slots), read by the ``neighbourhood`` reading only; ``None``: every robot.
     """
     ftx, fty = field_t
     if slots is None:
@@ -158,11 +159,67 @@ def obstacle_term(k: Kinematics, w: World, g: Gains, field_t, opts: ModelOptions
     per_robot = sum_over(field, obstacles)
     if opts.obstacle_sum == "own":
         return per_robot
+    if opts.obstacle_sum == "neighbourhood":
+        return neighbourhood_mean(per_robot, k, w, g, robots)
     # shared sensing: every robot gets the same term (reading 2)
     shared = sum_robots(per_robot)
     if opts.obstacle_sum == "mean":
         shared = shared / jnp.maximum(w.rmask.sum(0), 1)
     return jnp.broadcast_to(shared, per_robot.shape)
+
+
+def neighbourhood_mean(z: jax.Array, k: Kinematics, w: World, g: Gains,
+                       robots: Slots | None = None) -> jax.Array:
+    """The mean of the per-robot terms ``z`` (complex ``(n, *B)``) over each robot's
+    neighbourhood in the link graph: the robots ``j`` with ``c_i^j`` of eq. (22)
+    (``||p_i - p_j|| <= r_alpha``, :func:`swarm_jax.fields.linked`, ``j`` active), robot ``i``
+    itself included. Complex ``(n, *B)``; 0 for a padded robot.
+
+    The ``neighbourhood`` reading of eq. (11) (reading 2). Why a mean over the neighbourhood:
+    a robot's own repulsion is divided by the size of its neighbourhood (at most the robots
+    within ``r_alpha``, a handful in a formation), not by the size of the swarm, so it keeps
+    its weight however large the swarm grows, as the sum over the swarm does not (that
+    multiplies every robot's repulsion by N) and the mean over the swarm does not (that divides
+    it by N). What a robot senses reaches the robots it is linked to, as information travels
+    through a formation. With every robot linked to every other (the paper's 4 robots in
+    formation) it is the ``mean`` reading: the same sum in the same robot order
+    (:func:`swarm_jax.pairwise.robot_sum`) over the same count.
+
+    ``robots``: the link term's neighbour slots (``j`` (-1 empty), ``px, py, vx, vy, mask`` of
+    the partner, each ``(K, n, *B)``; they hold every robot within ``r_alpha``, itself
+    excluded): robot ``i`` first, then its slots in their order. ``None``: a masked sum over
+    every robot ``j`` in index order (an ``(n, n)`` sum as an ordered fold over the robots,
+    :func:`swarm_jax.pairwise.over_robots`, whose operands are written once, so that the
+    per-robot field is not recomputed for every ``j``).
+    """
+    dt = k.px.dtype
+    if robots is None:
+        n = k.p.shape[0]
+        me = jnp.arange(n).reshape((n,) + (1,) * (k.p.ndim - 1))
+
+        def add(acc, j, pxj, pyj, mj, zj):
+            d = F.unit(k.px - pxj, k.py - pyj)[0]
+            c = ((me == j) | F.linked(d, g)) & w.rmask & mj
+            return acc[0] + jnp.where(c, zj, 0.0), acc[1] + c.astype(dt)
+
+        total, count = over_robots(add, (jnp.zeros_like(z), jnp.zeros(z.shape, dt)),
+                                   jnp.arange(n), k.px, k.py, w.rmask, z)
+    else:
+        from swarm_jax.neighbours import take  # (neighbours imports this module)
+
+        j, pxj, pyj, _, _, mj = robots.others
+        at = jnp.maximum(j, 0)
+
+        def member(pxj, pyj, mj, zr, zi):
+            d = F.unit(k.px - pxj, k.py - pyj)[0]
+            c = F.linked(d, g) & w.rmask & mj
+            return lax.complex(jnp.where(c, zr, 0.0), jnp.where(c, zi, 0.0)), c.astype(dt)
+
+        near, count = robots.fold(member, (pxj, pyj, mj, take(z.real, at), take(z.imag, at)),
+                                  lambda a, b: (a[0] + b[0], a[1] + b[1]))
+        total = jnp.where(w.rmask, z, 0.0) + near
+        count = w.rmask.astype(dt) + count
+    return total / jnp.maximum(count, 1.0)
 
 
 def link_term(k: Kinematics, w: World, g: Gains, kd, slots: Slots | None = None) -> jax.Array:
@@ -191,7 +248,7 @@ def control_input(k: Kinematics, w: World, g: Gains, opts: ModelOptions,
     ``obstacles``, ``robots``: neighbour slots for the obstacle and the link term (the neighbour
     path, :mod:`swarm_jax.neighbours`); ``None``: the dense sums over the whole scenario."""
     (tx, ty), field_t = target_term(k, w, g)
-    fo = obstacle_term(k, w, g, field_t, opts, obstacles)
+    fo = obstacle_term(k, w, g, field_t, opts, obstacles, robots)
     fl = link_term(k, w, g, F.link_kd(g, opts), robots)
     return lax.complex(jnp.where(w.rmask, tx + fo.real + fl.real, 0.0),
                        jnp.where(w.rmask, ty + fo.imag + fl.imag, 0.0))

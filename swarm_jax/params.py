@@ -164,7 +164,7 @@ def _check_choice(key: str, value, literal) -> None:
         raise SwarmJaxError(f"{key} must be one of {list(choices)}, got {value!r}")
 
 
-ObstacleSum = Literal["sum", "mean", "own"]
+ObstacleSum = Literal["sum", "mean", "own", "neighbourhood"]
 RotationGainForce = Literal["per_obstacle", "sum_sensed"]
 RotationGainNorm = Literal["vector_sum", "sum_of_norms"]
 LinkKd = Literal["eq25_printed", "eq24_zero_at_r1", "zero_at_r0"]
@@ -179,7 +179,10 @@ class ModelOptions:
     is every equation as printed.
 
     * ``obstacle_sum`` [2]: eq. (11) sums obstacle forces over **all** robots k (``"sum"``, literal;
-      every robot gets the same term), or their ``"mean"``, or robot i's ``"own"`` forces only.
+      every robot gets the same term), or their ``"mean"``, or robot i's ``"own"`` forces only,
+      or their mean over robot i's ``"neighbourhood"`` in the link graph (the robots within
+      ``r_alpha``, i included: a robot's own repulsion is not diluted by distant robots; with
+      every robot linked it is ``"mean"``; :func:`swarm_jax.controller.neighbourhood_mean`).
     * ``obstacle_damping_sign`` [3]: sign of ``k_kv^o c (v_k - v_o)`` in eq. (11); ``+1`` as printed
       (adds energy), ``-1`` a true damping. Its gain ``k_ov`` defaults to 0.
     * ``rotation``: the rotational field (15)-(20) on or off.

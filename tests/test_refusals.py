@@ -333,7 +333,7 @@ API_CASES = [
     ("ScenarioSpec(family='maze')", lambda: sj.ScenarioSpec(family="maze"),
      "scenario.family must be one of"),
     ("ModelOptions(obstacle_sum='max')", lambda: sj.ModelOptions(obstacle_sum="max"),
-     "model.obstacle_sum must be one of ['sum', 'mean', 'own'], got 'max'"),
+     "model.obstacle_sum must be one of ['sum', 'mean', 'own', 'neighbourhood'], got 'max'"),
     ("ModelOptions(rotation_gain_force='all')", lambda: sj.ModelOptions(
         rotation_gain_force="all"), "model.rotation_gain_force must be one of"),
     ("ModelOptions(link_kd='guess')", lambda: sj.ModelOptions(link_kd="guess"),

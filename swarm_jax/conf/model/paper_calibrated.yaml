@@ -3,6 +3,7 @@
 # literal text are marked (docs/readings.md).
 name: paper_calibrated
 obstacle_sum: mean                # reading 2: eq. (11) sums over all robots k; here their mean  [departs]
+                                  #   (sum | mean | own | neighbourhood: the mean over each robot's linked robots and itself)
 obstacle_damping_sign: 1          # reading 3: "+ k_kv^o c (v_k - v_o)" as printed
 rotation: true
 rotation_gain_force: per_obstacle # reading 5a: F_op of eq. (19) is the one obstacle's force

@@ -44,6 +44,7 @@ the device count or the capacities.
 # (no postponed annotations here: the NamedTuples' field types must be real objects for
 # the API reference, which reads them from each tuple's generated __new__)
 import dataclasses
+import logging
 import math
 from typing import NamedTuple
 
@@ -57,6 +58,9 @@ from swarm_jax.pairwise import BLOCK, fold
 from swarm_jax.params import Capacities, Params, SimOptions
 
 #: Overflow bits, OR-ed into :attr:`Near.overflow`: which capacity a variant outgrew.
+log = logging.getLogger(__name__)  # the apps print swarm_jax's INFO lines; a library user's
+#                                   logging config decides elsewhere
+
 OVERFLOW = {"obstacle_candidates": 1, "obstacle_slots": 2, "robot_candidates": 4,
             "robot_slots": 8, "skin": 16}
 
@@ -537,6 +541,12 @@ def regrow(sim: SimOptions, bits: int, n: int, m: int) -> SimOptions:
     return dataclasses.replace(sim, capacities=grown, neighbour_skin=skin)
 
 
+def describe(sim: SimOptions) -> str:
+    """``robot_slots=16, obstacle_slots=64, ..., skin=2.5``: the list sizes of ``sim``."""
+    caps = ", ".join(f"{k}={v}" for k, v in dataclasses.asdict(sim.capacities).items())
+    return f"{caps}, skin={sim.neighbour_skin:g}"
+
+
 def rerun_overflows(overflow: np.ndarray, sim: SimOptions, n: int, m: int, rerun) -> int:
     """The overflow policy of every driver (:func:`swarm_jax.simulate`, the sweep engine):
     while some variant is flagged in ``overflow`` (``(V,)``, bits of :data:`OVERFLOW`), rerun
@@ -550,7 +560,12 @@ def rerun_overflows(overflow: np.ndarray, sim: SimOptions, n: int, m: int, rerun
     reruns = 0
     while bits.any():
         todo = np.flatnonzero(bits)
-        sim = regrow(sim, int(np.bitwise_or.reduce(bits[todo])), n, m)
+        flags = int(np.bitwise_or.reduce(bits[todo]))
+        sim = regrow(sim, flags, n, m)
+        log.info("neighbour lists overflowed (%s) in %d variant(s): rerunning them with %s "
+                 "(one more program to compile)", ", ".join(k for k, b in OVERFLOW.items()
+                                                            if flags & b), len(todo),
+                 describe(sim))
         again = np.asarray(rerun(todo, sim)).reshape(-1)[: len(todo)]
         reruns += len(todo)
         bits = np.zeros_like(bits)

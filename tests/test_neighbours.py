@@ -2,6 +2,7 @@
 overflow flagged and rerun, bad input refused."""
 
 import dataclasses
+import logging
 
 import jax
 import jax.numpy as jnp
@@ -240,7 +241,7 @@ def test_overflow_is_flagged_and_rerun_never_truncated(case, monkeypatch):
     _identical(rerun, cells)
 
 
-def test_the_rerun_policy_grows_what_was_outgrown_until_nothing_is_flagged():
+def test_the_rerun_policy_grows_what_was_outgrown_until_nothing_is_flagged(caplog):
     """neighbours.rerun_overflows, the policy of simulate and of the sweep engine, driven by a
     stand-in for the rollout: only the flagged variants are rerun, each time with the
     capacities their bits name doubled (the skin after an RK4 stage), until none is flagged;
@@ -256,7 +257,16 @@ def test_the_rerun_policy_grows_what_was_outgrown_until_nothing_is_flagged():
         return np.asarray(again)
 
     flags = np.array([0, N.OVERFLOW["robot_slots"], 0, N.OVERFLOW["skin"], 0])
-    assert N.rerun_overflows(flags, sim, 32, 64, rerun) == 3
+    with caplog.at_level(logging.INFO, logger="swarm_jax.neighbours"):
+        assert N.rerun_overflows(flags, sim, 32, 64, rerun) == 3
+    said = [r.getMessage() for r in caplog.records]  # every rerun is announced
+    assert said == [
+        "neighbour lists overflowed (robot_slots, skin) in 2 variant(s): rerunning them with "
+        "obstacle_candidates=8, obstacle_slots=8, robot_candidates=8, robot_slots=8, skin=4 "
+        "(one more program to compile)",
+        "neighbour lists overflowed (robot_slots) in 1 variant(s): rerunning them with "
+        "obstacle_candidates=8, obstacle_slots=8, robot_candidates=8, robot_slots=16, skin=4 "
+        "(one more program to compile)"]
     assert calls == [([1, 3], Capacities(8, 8, 8, 8), 4.0),
                      ([3], Capacities(8, 8, 8, 16), 4.0)]
     assert N.rerun_overflows(np.zeros(5, int), sim, 32, 64, rerun) == 0 and len(calls) == 2

@@ -28,7 +28,8 @@ single-swarm rollout: the textbook layout, kept as the reference (equal to a tol
 bitwise) and for the benchmarks.
 """
 
-from __future__ import annotations
+# (no postponed annotations: the NamedTuples' field types must be real objects for the API
+# reference, which reads them from each tuple's generated __new__)
 
 import dataclasses
 import math

@@ -7,10 +7,13 @@ else :data:`DEFAULT_DIRECTORY`. A directory the user gave JAX itself (``JAX_COMP
 or ``jax.config.update("jax_compilation_cache_dir", ...)``) is kept, and so is an explicit
 choice made through :func:`use` (``swarm-sweep``'s ``execution.compilation_cache``).
 
-The cache is bounded: past ``$SWARM_JAX_COMPILATION_CACHE_MAX_MB`` megabytes (default
-:data:`DEFAULT_MAX_MB`; ``-1``: no bound) the least recently used programs are deleted (JAX's
-own LRU eviction, ``jax_compilation_cache_max_size``). A program of the core case takes about
-0.1-1 MB, so the default keeps thousands.
+The cache can be bounded: past ``$SWARM_JAX_COMPILATION_CACHE_MAX_MB`` megabytes the least
+recently used programs are deleted (JAX's own LRU eviction, ``jax_compilation_cache_max_size``).
+It is unbounded by default because that eviction scans the whole directory on every write:
+measured on the 2-core CPU, with 3 000 programs cached, 150 small programs took 66.9 s to
+compile and store bounded against 9.5 s unbounded (``python benchmarks/cache_bound.py``;
+hence :data:`DEFAULT_MAX_MB` ``-1``). A program of the core case takes 0.1-1 MB; the directory
+can be deleted at any time.
 
 A cached program is the same executable, so it gives the same bits. Like any compiled code, the
 directory is trusted: do not share it with users you do not trust (JAX's warning).
@@ -29,8 +32,8 @@ ENV = "SWARM_JAX_COMPILATION_CACHE"
 DEFAULT_DIRECTORY = "~/.cache/swarm_jax/xla"
 #: The environment variable bounding the cache, in megabytes (``-1``: no bound).
 MAX_ENV = "SWARM_JAX_COMPILATION_CACHE_MAX_MB"
-#: The bound used when :data:`MAX_ENV` is not set.
-DEFAULT_MAX_MB = 2048
+#: The bound used when :data:`MAX_ENV` is not set: none (see the module's docstring).
+DEFAULT_MAX_MB = -1
 
 _chosen = False  # use() was called: the choice stands for the rest of the process
 
@@ -46,7 +49,7 @@ def max_bytes() -> int:
     whole number >= 1 or -1 is refused, naming the variable."""
     raw = os.environ.get(MAX_ENV, "").strip()
     if not raw:
-        return DEFAULT_MAX_MB * 2**20
+        return DEFAULT_MAX_MB if DEFAULT_MAX_MB == -1 else DEFAULT_MAX_MB * 2**20
     try:
         mb = int(raw)
     except ValueError:

@@ -100,9 +100,12 @@ def test_a_bound_that_is_not_a_size_is_refused(fresh, monkeypatch, tmp_path, bad
     assert jax.config.jax_compilation_cache_dir is None  # nothing was changed
 
 
-def test_no_bound_on_request(fresh, monkeypatch, tmp_path):
-    monkeypatch.setenv(CC.MAX_ENV, "-1")
+def test_no_bound_by_default_or_on_request(fresh, monkeypatch, tmp_path):
+    monkeypatch.delenv(CC.MAX_ENV, raising=False)
     CC.use(str(tmp_path / "xla"))
+    assert jax.config.jax_compilation_cache_max_size == -1
+    monkeypatch.setenv(CC.MAX_ENV, "-1")
+    CC.use(str(tmp_path / "xla2"))
     assert jax.config.jax_compilation_cache_max_size == -1
 
 

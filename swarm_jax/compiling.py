@@ -40,18 +40,21 @@ class CompileClock:
     def hit(self, event: str, **_) -> None:
         self.cached += event == _CACHE_HIT
 
-    def building(self) -> str:
+    def building(self, noun: bool = False) -> str:
         """``compiling 5.1 s (1 program)``, ``loading 1.0 s (1 program read from the
         compilation cache)`` or, when some were compiled and some read, ``compiling or
         loading 3.0 s (3 programs, 1 read from the compilation cache)``; the seconds include
-        tracing and lowering."""
+        tracing and lowering. ``noun``: ``compile 5.1 s`` and ``compile or load 3.0 s``, as
+        ``swarm-sweep`` words its timing line (``loading`` either way)."""
         n, c = self.programs, self.cached
         what = f"{n} program{'' if n == 1 else 's'}"
+        compiling, mixed = (("compile", "compile or load") if noun
+                            else ("compiling", "compiling or loading"))
         if c == 0:
-            return f"compiling {self.seconds:.1f} s ({what})"
+            return f"{compiling} {self.seconds:.1f} s ({what})"
         if c >= n:
             return f"loading {self.seconds:.1f} s ({what} read from the compilation cache)"
-        return (f"compiling or loading {self.seconds:.1f} s ({what}, {c} read from the "
+        return (f"{mixed} {self.seconds:.1f} s ({what}, {c} read from the "
                 f"compilation cache)")
 
     def done(self, wall: float) -> str:

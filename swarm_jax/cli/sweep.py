@@ -67,15 +67,13 @@ def record_run(cfg: DictConfig, out_dir: Path, manifest: dict) -> None:
 
 def building(timing: dict) -> str:
     """``compile 5.1 s (1 program)``, or ``loading 0.9 s (1 program read from the compilation
-    cache)``, or both counted, for a run's ``timing`` record of the manifest."""
-    n, c = timing.get("programs", 0), timing.get("programs_from_compilation_cache", 0)
-    what = f"{n} program{'' if n == 1 else 's'}"
-    if c == 0:
-        return f"compile {timing['compile_seconds']:.1f} s ({what})"
-    if c >= n:
-        return f"loading {timing['compile_seconds']:.1f} s ({what} read from the compilation cache)"
-    return (f"compile or load {timing['compile_seconds']:.1f} s ({what}, {c} read from the "
-            "compilation cache)")
+    cache)``, or both counted, for a run's ``timing`` record of the manifest
+    (:meth:`swarm_jax.compiling.CompileClock.building`)."""
+    from swarm_jax.compiling import CompileClock
+
+    clock = CompileClock(seconds=timing["compile_seconds"], programs=timing.get("programs", 0),
+                         cached=timing.get("programs_from_compilation_cache", 0))
+    return clock.building(noun=True)
 
 
 def run(cfg: DictConfig, out_dir: Path) -> dict:

@@ -45,6 +45,7 @@ import math
 import numpy as np
 import pandas as pd
 
+from swarm_jax import names as N
 from swarm_jax.params import ModelOptions, Params, SimOptions, flat_params, replace_flat
 
 CASES: tuple[str, str] = ("paper_u_trap", "paper_wall")
@@ -178,7 +179,7 @@ def rank(df: pd.DataFrame, left: str = "turn") -> pd.DataFrame:
     if missing:
         raise ValueError(f"the calibration table lacks {missing}: it was run before those "
                          "metrics existed; run the study again")
-    keep = [c for c in df.columns if c.startswith(("gains.", "sim.", "model."))]
+    keep = [c for c in df.columns if N.group(c) in ("gains", "sim", "model")]
     parts = []
     for case, tag in zip(CASES, ("u", "w"), strict=True):
         rows = df[df["scenario.family"] == case]
@@ -311,8 +312,7 @@ def markdown(ranked: pd.DataFrame, k: int = 15, left: str = "turn") -> str:
             "w_connectivity_after_formed", "u_formation_error", "w_formation_error",
             "u_shape_distortion", "w_shape_distortion"]
     t = ranked.head(k)[cols].copy()
-    t.columns = [c.replace("model.", "").replace("gains.", "").replace("sim.", "")
-                 for c in cols]
+    t.columns = [N.leaf(c) for c in cols]
     t["misses (fraction of starts meeting it)"] = [
         ", ".join(f"{c} ({r[c]:.2f})" for c, _ in criteria(left) if r[c] < 1)
         for _, r in ranked.head(k).iterrows()]
@@ -372,7 +372,7 @@ def robustness(model: ModelOptions, params: Params, n_steps: int = 12000,
         (f"RK4, dt = {dt0:g}", dt0, n_steps, "rk4", "float32"),
         (f"float64, dt = {dt0:g}", dt0, n_steps, "semi_implicit_euler", "float64"),
     ]:
-        run(label, replace_flat(params, **{"sim.dt": dt}), pair,
+        run(label, dataclasses.replace(params, sim=dataclasses.replace(params.sim, dt=dt)), pair,
             SimOptions(n_steps=steps, integrator=integ), [slice(0, 1), slice(1, 2)], dtype)
     perturbed = perturbed_cases(copies, jitter, seed)
     run(f"perturbed starts (+-{jitter:g}, {copies} each)", params, perturbed,

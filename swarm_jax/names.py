@@ -1,7 +1,8 @@
 """Dotted parameter names (``gains.c1``, ``sim.dt``, ``metric.goal_radius``): the one place that
 splits them, for the edges that meet them (overrides, axes, table columns). Inside, parameters
-travel as :class:`swarm_jax.params.Params`; :func:`swarm_jax.params.flat_params` and
-:func:`swarm_jax.params.replace_flat` cross between the two."""
+travel as :class:`swarm_jax.params.Params`; :func:`value` reads one leaf of it by name, and
+:func:`swarm_jax.params.flat_params` and :func:`swarm_jax.params.replace_flat` cross between
+the two."""
 
 from __future__ import annotations
 
@@ -33,3 +34,13 @@ def is_param(name: str) -> bool:
     """Whether ``name`` lies in a parameter group (``gains.``, ``sim.``, ``metric.``): a column
     of a study's table that holds a parameter."""
     return group(name) in GROUPS
+
+
+def value(params: Params, name: str):
+    """The leaf ``name`` of ``params``: ``value(p, "sim.dt") is p.sim.dt`` (any group, not only
+    the gains). ``KeyError`` naming it for a name that is not a parameter."""
+    group, leaf = split(name)
+    sub = getattr(params, group, None) if group in GROUPS else None
+    if sub is None or leaf not in {f.name for f in dataclasses.fields(sub)}:
+        raise KeyError(f"unknown parameter {name!r}")
+    return getattr(sub, leaf)

@@ -144,9 +144,11 @@ def flat_params(params: Params) -> dict[str, float]:
 
 def replace_flat(params: Params, **updates) -> Params:
     """``params`` with dotted-name leaves replaced: ``replace_flat(p, **{"gains.c1": x})``."""
+    from swarm_jax import names  # (names reads the groups from Params: imported here)
+
     groups = {g.name: getattr(params, g.name) for g in fields(params)}
     for name, value in updates.items():
-        group, _, leaf = name.partition(".")
+        group, leaf = names.split(name)
         if group not in groups or leaf not in {f.name for f in fields(groups[group])}:
             raise KeyError(f"unknown parameter {name!r}; known: {sorted(flat_params(params))}")
         groups[group] = dataclasses.replace(groups[group], **{leaf: value})
@@ -428,12 +430,15 @@ def param_violations(flat: dict, dtype=None) -> list[tuple[str, object]]:
     offending elements (leaves may be batched). One rule table serves
     :func:`validate_params` (which raises) and the sweep's feasibility filter (which counts).
 
-    ``flat`` maps dotted names (``"gains.c1"``) to scalars or arrays. The rotational constants
+    ``flat`` maps dotted names (``"gains.c1"``) to scalars or arrays (the names of the rules),
+    or is a :class:`Params` (read as :func:`flat_params` names it). The rotational constants
     obey eq. (20)'s rules: ``-1 < c1``, ``0 < c2``, ``c1 < c2``. With ``dtype`` (the run's
     float dtype) the rules of :func:`dtype_violations` too.
     """
     import numpy as np
 
+    if isinstance(flat, Params):
+        flat = flat_params(flat)
     f = {k: np.asarray(v, dtype=float) for k, v in flat.items()}
     shape = np.broadcast_shapes(*(v.shape for v in f.values()))
     rules: list[tuple[str, object]] = []

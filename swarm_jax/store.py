@@ -236,6 +236,15 @@ def params_of(ds) -> dict:
     return _json_attr(ds, "params")
 
 
+def run_params(ds):
+    """The run's parameters as a :class:`~swarm_jax.params.Params`: those it stored
+    (:func:`params_of`) over the defaults; a stored name that is no parameter (any more) is
+    left out."""
+    from swarm_jax.params import PARAM_NAMES, Params, replace_flat
+
+    return replace_flat(Params(), **{k: v for k, v in params_of(ds).items() if k in PARAM_NAMES})
+
+
 def model_of(ds):
     """The run's reading (:class:`~swarm_jax.params.ModelOptions`), ``None`` if not stored."""
     from swarm_jax.params import ModelOptions

@@ -21,6 +21,7 @@ from swarm_jax import results as R
 from swarm_jax import scenarios as S
 from swarm_jax.analysis.labels import METRIC_LABELS, TABLE_I, axis_label
 from swarm_jax.metrics import METRIC_NAMES
+from swarm_jax.names import leaf
 from swarm_jax.params import (
     DEFAULT_MODEL,
     ModelOptions,
@@ -137,7 +138,7 @@ def _swept(summary: pd.DataFrame) -> list[str]:
 
 
 def _point_label(row, axes) -> str:
-    return ", ".join(f"{a.split('.')[-1]}={row[a]:.3g}" for a in axes)
+    return ", ".join(f"{leaf(a)}={row[a]:.3g}" for a in axes)
 
 
 def plot_pareto(summary: pd.DataFrame, ax=None, maximize: str = "escape_rate",
@@ -216,8 +217,8 @@ def plot_map(summary: pd.DataFrame, x: str, y: str, metric: str, ax, annotate: b
                    .any())
         ax.scatter([TABLE_I[x]], [TABLE_I[y]], marker="*", s=900, facecolors="none",
                    edgecolors="tab:red", linewidths=2.5, zorder=5,
-                   label=f"paper ({x.split('.')[-1]} = {TABLE_I[x]:g}, "
-                         f"{y.split('.')[-1]} = {TABLE_I[y]:g})"
+                   label=f"paper ({leaf(x)} = {TABLE_I[x]:g}, "
+                         f"{leaf(y)} = {TABLE_I[y]:g})"
                          + ("" if on_grid else ", not a grid point"))
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="upper left", fontsize=8, framealpha=0.9, markerscale=0.45)
@@ -236,7 +237,7 @@ def plot_maps(summary: pd.DataFrame, x: str, y: str, metric: str, title: str = "
     rest = [a for a in _swept(summary) if a not in (x, y)]
     for ax, reading in zip(axes[0], readings, strict=True):
         part = summary[summary["reading"] == reading]
-        note = f" (mean over {', '.join(a.split('.')[-1] for a in rest)})" if rest else ""
+        note = f" (mean over {', '.join(leaf(a) for a in rest)})" if rest else ""
         plot_map(part, x, y, metric, ax, title=f"reading: {reading}{note}", **kw)
     if title:
         fig.suptitle(title, fontsize=11)

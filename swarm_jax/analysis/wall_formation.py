@@ -69,9 +69,9 @@ def formation_diagnosis(ds) -> dict:
     """The diagnosis of a stored run (``swarm_jax.store.read``) as plain numbers."""
     from swarm_jax import store
 
-    params, metrics = store.params_of(ds), store.metrics_of(ds)
-    r_alpha, r0 = float(params["gains.r_alpha"]), float(params["gains.r0"])
-    r_beta = float(params["gains.r_beta"])
+    params, metrics = store.run_params(ds), store.metrics_of(ds)
+    g = params.gains
+    r_alpha, r0, r_beta = float(g.r_alpha), float(g.r0), float(g.r_beta)
     t = ds["time"].values.astype(float)
     z = ds["x"].values + 1j * ds["y"].values  # (T, n)
     v = ds["vx"].values + 1j * ds["vy"].values
@@ -97,17 +97,13 @@ def formation_diagnosis(ds) -> dict:
     # what keeps a robot at the velocity limit: the target term of eqs. (9)-(10) at v_max
     # along the way, k_tp - k_tv v_max (when v_max is below the cruise speed k_tp / k_tv)
     from swarm_jax import fields as F
-    from swarm_jax.params import Params, replace_flat
 
-    g = replace_flat(Params(), **{k: v for k, v in params.items()
-                                  if k.startswith("gains.")}).gains
     kd = F.link_kd(g, store.model_of(ds))
     pull = -float(F.link_magnitude(r_alpha, 1.0 / r_alpha, kd, g))
-    surplus = float(params["gains.k_tp"]) - float(params["gains.k_tv"]) * float(
-        params["sim.v_max"])
+    surplus = float(g.k_tp) - float(g.k_tv) * float(params.sim.v_max)
     out = {"r_alpha": r_alpha, "r0": r0, "r_beta": r_beta, "t_reach": t_reach,
            "link_pull_at_r_alpha": pull, "target_surplus_at_v_max": surplus,
-           "v_max": float(params["sim.v_max"]), "u_max": float(params["sim.u_max"]),
+           "v_max": float(params.sim.v_max), "u_max": float(params.sim.u_max),
            "events": events, "first_link": first_link,
            "metrics": {k: metrics.get(k) for k in (
                "formed_time", "connectivity", "connectivity_after_formed", "time_to_target",

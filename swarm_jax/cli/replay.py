@@ -71,10 +71,11 @@ def replay_run(path: Path, out_dir: Path | None, animate: bool, snapshots: int |
 
     ds = store.read(path)
     src = path / store.TRAJECTORY if path.is_dir() else path
-    params = store.params_of(ds)
-    lacking = [k for k in ("gains.r_beta", "gains.r_alpha", "gains.r0") if k not in params]
+    stored = store.params_of(ds)
+    lacking = [k for k in ("gains.r_beta", "gains.r_alpha", "gains.r0") if k not in stored]
     if lacking:
         raise ReplayError(f"{src} records no parameters {lacking}: its figures cannot be drawn")
+    params = store.run_params(ds)
     if snapshots is None:
         # the stored config's value as written: unresolved (an interpolation is not a count)
         try:
@@ -274,7 +275,8 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
     from swarm_jax.cli.sim import write_figures
     from swarm_jax.cli.terminal import compile_clock
     from swarm_jax.metrics import METRIC_NAMES
-    from swarm_jax.params import PARAM_NAMES, as_arrays, flat_params
+    from swarm_jax.names import leaf
+    from swarm_jax.params import PARAM_NAMES, Params, as_arrays, flat_params, replace_flat
     from swarm_jax.rollout import LANES
 
     every = study.sim.metric_every
@@ -292,7 +294,7 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
         part = rows[rows["reading"] == rd.name]
         if part.empty:
             continue
-        base = rd.base(study.base)
+        base = study.reading_params[ri]
         for k, v in flat_params(base).items():  # what the definition fixes, the row must hold
             if k not in swept and not np.array_equal(part[k].to_numpy(float), np.full(
                     len(part), float(v)), equal_nan=True):
@@ -329,8 +331,8 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
             differs = [f for f in METRIC_NAMES if not _same_bits(m[f], table[f][j])]
             scn = jax.tree_util.tree_map(lambda x, i=int(s_idx[j]): np.asarray(x[i]), sc.batch)
             tj = jax.tree_util.tree_map(lambda x, j=j: x[j], traj)
-            params = {p: float(row[p]) for p in PARAM_NAMES}
-            axes = ", ".join(f"{a.split('.')[-1]}={row[a]:g}" for a in swept)
+            params = replace_flat(Params(), **{p: float(row[p]) for p in PARAM_NAMES})
+            axes = ", ".join(f"{leaf(a)}={row[a]:g}" for a in swept)
             title = (f"{study.name} variant {k} ({rd.name}), {row['scenario.name']}"
                      f"[{int(row['scenario.index'])}]" + (f", {axes}" if axes else ""))
             ds = store.trajectory_dataset(

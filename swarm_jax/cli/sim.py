@@ -30,7 +30,7 @@ C.register_configs()
 register_search_configs()  # conf/search_trial.yaml: the trial mode of docs/search.md
 
 
-def write_figures(out_dir: Path, scn, traj, params: dict, metrics: dict, title: str,
+def write_figures(out_dir: Path, scn, traj, params, metrics: dict, title: str,
                   snapshots: int = 5, animate: bool = False, rotation: bool = True) -> list[Path]:
     """``trajectory.png`` and ``distances.png`` (and ``animation.gif`` when ``animate``) of one
     run into ``out_dir``; what ``swarm-sim`` draws and ``swarm-replay`` redraws.
@@ -41,15 +41,19 @@ def write_figures(out_dir: Path, scn, traj, params: dict, metrics: dict, title: 
     robot pair, which at N = 1024 is half a million curves (17 GB of memory after 14 min, and
     not done).
 
-    ``scn``, ``traj``: one scenario and its trajectory (no batch axis); ``params``: flat
-    parameters (``gains.r_beta``, ``gains.r_alpha``, ``gains.r0`` are read); ``metrics``:
+    ``scn``, ``traj``: one scenario and its trajectory (no batch axis); ``params``: the run's
+    :class:`~swarm_jax.params.Params` (``r_beta``, ``r_alpha``, ``r0`` are read; a mapping of
+    dotted names, as a stored run holds them, is read over the defaults); ``metrics``:
     ``{name: float}``; ``rotation``: the run's ``model.rotation`` (for the legend). Returns
     the paths written."""
     from swarm_jax import plots
     from swarm_jax.neighbours import mode
-    from swarm_jax.params import SimOptions
+    from swarm_jax.params import Params, SimOptions, replace_flat
 
-    r_beta, r_alpha, r0 = (float(params[f"gains.{k}"]) for k in ("r_beta", "r_alpha", "r0"))
+    if not isinstance(params, Params):
+        params = replace_flat(Params(), **params)
+    g = params.gains
+    r_beta, r_alpha, r0 = float(g.r_beta), float(g.r_alpha), float(g.r0)
     out_dir.mkdir(parents=True, exist_ok=True)
     n, m = np.shape(scn.robot_x)[-1], np.shape(scn.obstacle_x)[-1]
     if mode(SimOptions(neighbours="auto"), n, m) == "cells":
@@ -154,7 +158,7 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
         store.write(ds, out_dir / store.TRAJECTORY)
         mfloat = {k: float(np.asarray(v)) for k, v in vars(metrics).items()}
         log.info("drawing the figures%s ...", " and the animation" if cfg.animate else "")
-        paths = write_figures(out_dir, scn, traj, flat_params(built.params), mfloat, title,
+        paths = write_figures(out_dir, scn, traj, built.params, mfloat, title,
                               cfg.snapshots, cfg.animate, rotation=bool(built.model.rotation))
         log.info("wrote %s, %s in %.1f s", store.TRAJECTORY, ", ".join(p.name for p in paths),
                  time.perf_counter() - t0)

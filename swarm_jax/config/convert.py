@@ -61,7 +61,10 @@ def dtype_of(cfg) -> Any:
     return jnp.dtype(name)
 
 
-def params(gains_cfg, sim_cfg, metric_cfg) -> Params:
+def params(gains_cfg, sim_cfg, metric_cfg, check: bool = True) -> Params:
+    """The :class:`Params` of the ``gains``, ``sim`` and ``metric`` nodes, validated in the
+    run's dtype (:func:`swarm_jax.params.validate_params`; ``check=False``: not, for a caller
+    that counts a broken rule rather than refusing it, such as a search trial)."""
     g, s, m = _plain(gains_cfg), _plain(sim_cfg), _plain(metric_cfg)
     g.pop("name", None)
     m.pop("name", None)
@@ -70,6 +73,8 @@ def params(gains_cfg, sim_cfg, metric_cfg) -> Params:
         sim=SimParams(**{f.name: float(s[f.name]) for f in dataclasses.fields(SimParams)}),
         metric=MetricParams(**{k: float(v) for k, v in m.items()}),
     )
+    if not check:
+        return p
     try:
         validate_params(p, dtype=_dtype_name(sim_cfg))  # in the run's dtype
     except ValueError as e:

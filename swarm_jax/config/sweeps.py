@@ -27,7 +27,6 @@ from swarm_jax.params import (
     PARAM_NAMES,
     Gains,
     ModelOptions,
-    Params,
     SimOptions,
     dtype_violations,
     validate_params,
@@ -83,9 +82,15 @@ def _reading_list(s, base_model: dict) -> list[dict]:
     return listed or [dataclasses.asdict(ReadingConfig(name=base_model.get("name", "model")))]
 
 
-def _reading(i: int, r: dict, base_model: dict, base: Params, dtype=None):
-    """One reading of a study, validated: its model switches and the parameters it sets."""
-    where = f"sweep.readings[{i}] ({r['name']})"
+def _where(i: int, name: str) -> str:
+    return f"sweep.readings[{i}] ({name})"
+
+
+def _reading(i: int, r: dict, base_model: dict):
+    """One reading of a study: its model switches and the parameters it sets, their keys and
+    types checked (their values are checked once the study has resolved them,
+    :func:`_check_values`)."""
+    where = _where(i, r["name"])
     unknown = set(r["overrides"]) - {f.name for f in dataclasses.fields(ModelOptions)}
     if unknown:
         raise ConfigError(f"{where}.overrides: unknown model keys {sorted(unknown)}")
@@ -109,13 +114,18 @@ def _reading(i: int, r: dict, base_model: dict, base: Params, dtype=None):
         over += [(f"sim.{k}", float(v)) for k, v in sim_over.items()]
     except (TypeError, ValueError) as e:
         raise ConfigError(f"{where}: parameter values must be numbers ({e})") from None
-    reading = Reading(r["name"], model_options({**base_model, **r["overrides"]}),
-                      tuple(sorted(over)))
-    try:
-        validate_params(reading.base(base), dtype=dtype)
-    except ValueError as e:
-        raise ConfigError(f"{where}: {e}") from None
-    return reading
+    return Reading(r["name"], model_options({**base_model, **r["overrides"]}),
+                   tuple(sorted(over)))
+
+
+def _check_values(study: Study, dtype) -> None:
+    """Every reading's parameters (:attr:`Study.reading_params`, resolved once) obey the
+    rules of :func:`swarm_jax.params.validate_params` in the run's ``dtype``."""
+    for i, (rd, p) in enumerate(zip(study.readings, study.reading_params, strict=True)):
+        try:
+            validate_params(p, dtype=dtype)
+        except ValueError as e:
+            raise ConfigError(f"{_where(i, rd.name)}: {e}") from None
 
 
 def _resolve_neighbours(sim: SimOptions, parts) -> SimOptions:
@@ -205,12 +215,13 @@ def study(cfg):
         except ConfigError as e:  # which of the study's scenarios
             raise ConfigError(f"sweep.scenarios[{i}] ({sc.name}): {e}") from None
     base_model = _plain(cfg.model)
-    readings = [_reading(i, r, base_model, base, dtype)
-                for i, r in enumerate(_reading_list(s, base_model))]
+    readings = [_reading(i, r, base_model) for i, r in enumerate(_reading_list(s, base_model))]
     rnames = [rd.name for rd in readings]
     if len(set(rnames)) != len(rnames):
         raise ConfigError(f"sweep.readings: names must be unique, got {rnames}")
     sim = _resolve_neighbours(sim, parts)
     definition = id_definition(cfg, sim)
-    return Study(name=s.name, space=space, base=base, scenarios=scenario_set(parts),
-                 readings=tuple(readings), sim=sim, definition=definition)
+    out = Study(name=s.name, space=space, base=base, scenarios=scenario_set(parts),
+                readings=tuple(readings), sim=sim, definition=definition)
+    _check_values(out, dtype)
+    return out

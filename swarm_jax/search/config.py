@@ -24,7 +24,6 @@ from omegaconf import MISSING
 from swarm_jax import config as C
 from swarm_jax import names
 from swarm_jax import scenarios as S
-from swarm_jax.params import SimParams
 from swarm_jax.search.objectives import Weights
 from swarm_jax.search.problem import Problem, SearchError
 from swarm_jax.search.strategies import Strategy
@@ -226,15 +225,11 @@ def evaluate_trial(cfg) -> dict:
     from swarm_jax.search.problem import make_population_evaluator
 
     key = problem_key(cfg)
-    g = C._plain(cfg.gains)
-    g.pop("name", None)
+    point = C.params(cfg.gains, cfg.sim, cfg.metric, check=False)  # its rules counted below
     ax = axes(cfg.space)
-    flat = {f"gains.{k}": float(v) for k, v in g.items()}
-    flat.update({f"sim.{f.name}": float(cfg.sim[f.name]) for f in dataclasses.fields(SimParams)})
-    flat.update({f"metric.{k}": float(v) for k, v in C._plain(cfg.metric).items() if k != "name"})
-    x = np.array([[flat[a.name] for a in ax]])
+    x = np.array([[float(names.value(point, a.name)) for a in ax]])  # any group's axis
     inside = all(a.low <= x[0, j] <= a.high for j, a in enumerate(ax))
-    if param_violations(flat) or not inside:
+    if param_violations(point) or not inside:
         return {"feasible": False, "objective": float(cfg.infeasible_value)}
     if key not in _TRIAL_CACHE:
         built = build(cfg, with_heldout=False)

@@ -66,7 +66,7 @@ def _variant_frame(study: Study, reading: int, points: dict, v: np.ndarray,
     cols: dict = {"reading": rd.name, "variant": v, "point": p}
     for k, val in dataclasses.asdict(rd.model).items():
         cols[f"model.{k}"] = val
-    for k, val in flat_params(rd.base(study.base)).items():
+    for k, val in flat_params(study.reading_params[reading]).items():
         cols[k] = points[k][p] if k in points else float(val)
     sc = study.scenarios
     cols.update({"scenario.name": sc.name[s], "scenario.family": sc.family[s],
@@ -224,7 +224,7 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     timing["overflow_reruns"] = 0
     for r in sorted({r for r, _ in todo}):
         rd = study.readings[r]
-        base = as_arrays(rd.base(study.base), dtype)
+        base = as_arrays(study.reading_params[r], dtype)
         sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
         fn, _, bat = _chunk_program(rd.model, sim, tuple(points), devices, study.controller)
         idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import jax
@@ -64,13 +64,16 @@ def scenario_set(parts: list[tuple[str, str, int, S.Scenario]]) -> ScenarioSet:
 @dataclass(frozen=True)
 class Reading:
     """A model variant of a study: the static reading, and the parameters it sets on top of the
-    study's base, as dotted names (``("gains.k_ov", 0.5)``, ``("sim.v_max", inf)``)."""
+    study's base, as dotted names (``("gains.k_ov", 0.5)``, ``("sim.v_max", inf)``: they are
+    its config's overrides, and its id's)."""
 
     name: str
     model: ModelOptions
     params: tuple[tuple[str, float], ...] = ()
 
     def base(self, base: Params) -> Params:
+        """``base`` with this reading's parameters set (a :class:`Study` resolves it once per
+        reading: :attr:`Study.reading_params`)."""
         return replace_flat(base, **dict(self.params))
 
 
@@ -89,13 +92,25 @@ class Study:
     #: the paper's) and its own params pytree (shared by every variant; not swept)
     controller: Controller = PAPER
     own: Any = None
+    #: each reading's :class:`Params` (the base with the reading's parameters set), in the
+    #: order of ``readings``: resolved once, here, and read by the config's validation, the
+    #: engine (programs, table columns) and :meth:`limits`
+    reading_params: tuple[Params, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "reading_params",  # frozen: set once, at construction
+                           tuple(rd.base(self.base) for rd in self.readings))
+
+    def params_of(self, reading: Reading) -> Params:
+        """The :class:`Params` ``reading`` (one of :attr:`readings`) runs with."""
+        return self.reading_params[self.readings.index(reading)]
 
     def limits(self, reading: Reading) -> str:
         """The named actuator limits a reading runs under (:func:`swarm_jax.params.limits_name`),
         or ``"swept"`` where ``sim.v_max`` / ``sim.u_max`` is an axis of the study."""
         if {"sim.v_max", "sim.u_max"} & {a.name for a in self.space.axes}:
             return "swept"
-        sp = reading.base(self.base).sim
+        sp = self.params_of(reading).sim
         return limits_name(sp.v_max, sp.u_max, self.sim.saturation)
 
     @property

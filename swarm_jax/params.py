@@ -483,8 +483,7 @@ def validate_params(params: Params, dtype=None) -> None:
     """
     import numpy as np
 
-    _check_leaves(params)
-    flat = flat_params(params)
+    flat = _check_leaves(params)
     for message, bad in param_violations(flat, dtype):
         keys = [k for k in flat if message.startswith(k) or f" {k}" in message]
         shown = ", ".join(
@@ -492,9 +491,10 @@ def validate_params(params: Params, dtype=None) -> None:
         raise SwarmJaxError(f"{message}, got {shown}")
 
 
-def _check_leaves(params) -> None:
+def _check_leaves(params) -> dict:
     """Refuse a ``Params`` whose structure or leaves are not numbers (a string, None, a
-    complex), naming the key, before any rule is read."""
+    complex), naming the key, before any rule is read; returns its :func:`flat_params` (the
+    names the rules read)."""
     import numpy as np
 
     if not isinstance(params, Params):
@@ -503,12 +503,14 @@ def _check_leaves(params) -> None:
         if not isinstance(getattr(params, group), cls):
             raise SwarmJaxError(f"params.{group} must be a swarm_jax.{cls.__name__}, got "
                                 f"{type(getattr(params, group)).__name__}")
-    for k, v in flat_params(params).items():
+    flat = flat_params(params)
+    for k, v in flat.items():
         if isinstance(v, str | bytes | bool) or v is None:
             raise SwarmJaxError(f"{k} must be a number, got {v!r}")
         a = np.asarray(v)
         if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
             raise SwarmJaxError(f"{k} must be a real number, got {v!r} ({a.dtype})")
+    return flat
 
 
 def _offending(v, bad):

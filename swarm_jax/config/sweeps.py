@@ -120,8 +120,11 @@ def _reading(i: int, r: dict, base_model: dict):
 
 def _check_values(study: Study, dtype) -> None:
     """Every reading's parameters (:attr:`Study.reading_params`, resolved once) obey the
-    rules of :func:`swarm_jax.params.validate_params` in the run's ``dtype``."""
+    rules of :func:`swarm_jax.params.validate_params` in the run's ``dtype`` (a reading that
+    sets none runs the base, which :func:`~swarm_jax.config.convert.params` checked)."""
     for i, (rd, p) in enumerate(zip(study.readings, study.reading_params, strict=True)):
+        if not rd.params:
+            continue
         try:
             validate_params(p, dtype=dtype)
         except ValueError as e:

@@ -59,14 +59,17 @@ def _environment() -> dict:
 
 
 def _variant_frame(study: Study, reading: int, points: dict, v: np.ndarray,
-                   metrics: dict) -> pd.DataFrame:
+                   metrics: dict, columns: dict) -> pd.DataFrame:
+    """The table rows of variants ``v`` of a reading; ``columns``: the reading's parameters
+    by their column names (:func:`~swarm_jax.params.flat_params`, once per reading), a swept
+    one replaced by each row's point."""
     n_s = study.scenarios.size
     p, s = v // n_s, v % n_s
     rd = study.readings[reading]
     cols: dict = {"reading": rd.name, "variant": v, "point": p}
     for k, val in dataclasses.asdict(rd.model).items():
         cols[f"model.{k}"] = val
-    for k, val in flat_params(study.reading_params[reading]).items():
+    for k, val in columns.items():
         cols[k] = points[k][p] if k in points else float(val)
     sc = study.scenarios
     cols.update({"scenario.name": sc.name[s], "scenario.family": sc.family[s],
@@ -225,6 +228,7 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     for r in sorted({r for r, _ in todo}):
         rd = study.readings[r]
         base = as_arrays(study.reading_params[r], dtype)
+        columns = flat_params(study.reading_params[r])  # the table's parameter columns
         sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
         fn, _, bat = _chunk_program(rd.model, sim, tuple(points), devices, study.controller)
         idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
@@ -257,7 +261,7 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
             else:
                 host = {f: np.asarray(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
             t1 = time.perf_counter()
-            df = _variant_frame(study, r, points, v, host)
+            df = _variant_frame(study, r, points, v, host, columns)
             data = parquet_bytes(df)
             fname = chunk_name(r, k)
             atomic_write_bytes(out_dir / "chunks" / fname, data)

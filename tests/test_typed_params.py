@@ -114,3 +114,22 @@ def test_the_clock_words_swarm_sweeps_line_too():
         clock = CompileClock(seconds=1.5, programs=n, cached=c)
         assert clock.building().startswith(verb + " (")
         assert clock.building(noun=True) == noun + clock.building()[len(verb):]
+
+
+def test_a_search_names_a_non_gain_axis_it_refuses():
+    """The search's own check reads the axis' group through ``names``: a ``sim.dt`` axis is
+    refused with its key, a gain's passes that check."""
+    from swarm_jax import scenarios as S
+    from swarm_jax.params import ModelOptions, SimOptions
+    from swarm_jax.search.problem import Problem, SearchError, check_problem
+    from swarm_jax.space import Axis
+
+    def problem(name, low, high):
+        return Problem(axes=(Axis(name, low=low, high=high),), base=Params(),
+                       scenarios=S.stack([S.PAPER_CASES["paper_u_trap"]()]),
+                       model=ModelOptions(), sim=SimOptions(n_steps=10))
+
+    with pytest.raises(SearchError, match=r"search.space.axes\[0\]: only gains are searched, "
+                                          r"got 'sim.dt'"):
+        check_problem(problem("sim.dt", 0.01, 0.1))
+    assert 0 < check_problem(problem("gains.c1", 0.0, 1.0)) <= 1

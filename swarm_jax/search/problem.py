@@ -30,6 +30,7 @@ import numpy as np
 
 from swarm_jax import scenarios as S
 from swarm_jax.errors import SwarmJaxError
+from swarm_jax.names import group as param_group
 from swarm_jax.params import (
     ModelOptions,
     Params,
@@ -135,7 +136,7 @@ def check_problem(problem: Problem, where: str = "search.space") -> float:
         if not a.high > a.low:
             raise SearchError(f"{where}.axes[{i}]: {a.name} needs low < high, got "
                               f"[{a.low}, {a.high}]")
-        if not a.name.startswith("gains."):
+        if param_group(a.name) != "gains":
             raise SearchError(f"{where}.axes[{i}]: only gains are searched, got {a.name!r}")
     u = np.random.default_rng(0).random((4096, problem.dim))
     frac = float(problem.feasible(problem.from_unit(u)).mean())

@@ -144,9 +144,11 @@ def flat_params(params: Params) -> dict[str, float]:
 
 def replace_flat(params: Params, **updates) -> Params:
     """``params`` with dotted-name leaves replaced: ``replace_flat(p, **{"gains.c1": x})``."""
+    from swarm_jax import names  # (names reads the groups from Params: imported here)
+
     groups = {g.name: getattr(params, g.name) for g in fields(params)}
     for name, value in updates.items():
-        group, _, leaf = name.partition(".")
+        group, leaf = names.split(name)
         if group not in groups or leaf not in {f.name for f in fields(groups[group])}:
             raise KeyError(f"unknown parameter {name!r}; known: {sorted(flat_params(params))}")
         groups[group] = dataclasses.replace(groups[group], **{leaf: value})
@@ -428,12 +430,15 @@ def param_violations(flat: dict, dtype=None) -> list[tuple[str, object]]:
     offending elements (leaves may be batched). One rule table serves
     :func:`validate_params` (which raises) and the sweep's feasibility filter (which counts).
 
-    ``flat`` maps dotted names (``"gains.c1"``) to scalars or arrays. The rotational constants
+    ``flat`` maps dotted names (``"gains.c1"``) to scalars or arrays (the names of the rules),
+    or is a :class:`Params` (read as :func:`flat_params` names it). The rotational constants
     obey eq. (20)'s rules: ``-1 < c1``, ``0 < c2``, ``c1 < c2``. With ``dtype`` (the run's
     float dtype) the rules of :func:`dtype_violations` too.
     """
     import numpy as np
 
+    if isinstance(flat, Params):
+        flat = flat_params(flat)
     f = {k: np.asarray(v, dtype=float) for k, v in flat.items()}
     shape = np.broadcast_shapes(*(v.shape for v in f.values()))
     rules: list[tuple[str, object]] = []
@@ -478,8 +483,7 @@ def validate_params(params: Params, dtype=None) -> None:
     """
     import numpy as np
 
-    _check_leaves(params)
-    flat = flat_params(params)
+    flat = _check_leaves(params)
     for message, bad in param_violations(flat, dtype):
         keys = [k for k in flat if message.startswith(k) or f" {k}" in message]
         shown = ", ".join(
@@ -487,9 +491,10 @@ def validate_params(params: Params, dtype=None) -> None:
         raise SwarmJaxError(f"{message}, got {shown}")
 
 
-def _check_leaves(params) -> None:
+def _check_leaves(params) -> dict:
     """Refuse a ``Params`` whose structure or leaves are not numbers (a string, None, a
-    complex), naming the key, before any rule is read."""
+    complex), naming the key, before any rule is read; returns its :func:`flat_params` (the
+    names the rules read)."""
     import numpy as np
 
     if not isinstance(params, Params):
@@ -498,12 +503,14 @@ def _check_leaves(params) -> None:
         if not isinstance(getattr(params, group), cls):
             raise SwarmJaxError(f"params.{group} must be a swarm_jax.{cls.__name__}, got "
                                 f"{type(getattr(params, group)).__name__}")
-    for k, v in flat_params(params).items():
+    flat = flat_params(params)
+    for k, v in flat.items():
         if isinstance(v, str | bytes | bool) or v is None:
             raise SwarmJaxError(f"{k} must be a number, got {v!r}")
         a = np.asarray(v)
         if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
             raise SwarmJaxError(f"{k} must be a real number, got {v!r} ({a.dtype})")
+    return flat
 
 
 def _offending(v, bad):

@@ -120,4 +120,43 @@ def rk4(accel: Callable, k: Kinematics, t, sim: SimParams,
                       sat[1](k.v + comb(a1, a2, a3, a4), sim.v_max))
 
 
+def rk4_looped(accel: Callable, k: Kinematics, t, sim: SimParams,
+               sat: tuple[Callable, Callable] = SATURATIONS["hard"],
+               check: Callable | None = None, aux=None) -> tuple[Kinematics, object]:
+    """:func:`rk4`'s arithmetic, operation for operation, with stages 2-4 as a ``lax.scan``
+    of three iterations: ``(next Kinematics, aux)``.
+
+    For a field that gathers the stage state at other robots' indices (the neighbour lists'
+    link term). Unrolled, XLA:CPU fuses the stage state ``k + h a`` -- ``a`` the whole
+    previous stage's control law -- into every gather that reads it, so the law is computed
+    again for every gathered slot (a step cost about 20x Euler's instead of 4x). The previous
+    stage's ``(v, a)`` is here the loop's carry, which XLA writes to memory: a gather
+    recomputes one multiply-add. ``check(kk, tt, aux) -> aux`` visits each of stages 2-4
+    (``aux`` a pytree threaded through, e.g. the lists' overflow flags).
+    """
+    f = _limited(accel, sim, sat[0])
+    dt = sim.dt
+    # each stage's step from k and time offset, the values rk4 computes: dt / 2, dt / 2, dt
+    hs = jnp.stack([jnp.asarray(dt) / 2, jnp.asarray(dt) / 2, jnp.asarray(dt)])
+
+    a1 = f(k, t)
+
+    def stage(carry, h):
+        dp, dv, aux = carry
+        kk = Kinematics(k.p + dp * h, k.v + dv * h)
+        tt = t + h
+        if check is not None:
+            aux = check(kk, tt, aux)
+        a = f(kk, tt)
+        return (kk.v, a, aux), (kk.v, a)
+
+    (_, _, aux), (vs, accs) = lax.scan(stage, (k.v, a1, aux), hs)
+
+    def comb(a, b, c, d):
+        return (a + 2 * b + 2 * c + d) * (dt / 6)
+
+    return (Kinematics(k.p + comb(k.v, vs[0], vs[1], vs[2]),
+                       sat[1](k.v + comb(a1, accs[0], accs[1], accs[2]), sim.v_max)), aux)
+
+
 INTEGRATORS = {"semi_implicit_euler": semi_implicit_euler, "rk4": rk4}

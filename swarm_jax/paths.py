@@ -32,7 +32,7 @@ import jax.numpy as jnp
 from swarm_jax import metrics as M
 from swarm_jax import neighbours as N
 from swarm_jax.controller import PAPER, Controller, Kinematics, World, apply
-from swarm_jax.dynamics import INTEGRATORS, SATURATIONS
+from swarm_jax.dynamics import INTEGRATORS, SATURATIONS, rk4_looped
 from swarm_jax.params import Integrator, ModelOptions, Params, Saturation, SimOptions
 
 
@@ -104,8 +104,9 @@ class Lists:
     ``sim.neighbour_skin``. Arguments as :class:`Dense`'s.
 
     ``refresh`` makes the lists complete for the state ``k`` at time ``t`` (with RK4, for the
-    step about to be taken as well); ``advance`` integrates over them and flags an RK4 stage
-    that left the skin; ``overflow`` gives the bits of every variant that outgrew the
+    step about to be taken as well); ``advance`` integrates over them (RK4's stages 2-4 as a
+    loop, :func:`swarm_jax.dynamics.rk4_looped`: the same numbers at about 4 Euler steps'
+    cost) and flags an RK4 stage that left the skin; ``overflow`` gives the bits of every variant that outgrew the
     capacities (its results are not to be used: :func:`swarm_jax.neighbours.rerun_overflows`).
     """
 
@@ -138,18 +139,21 @@ class Lists:
         return N.refresh(near, k, self.w0, t, self.p, self.caps, self.skin, guard)
 
     def advance(self, k: Kinematics, i, t, near: N.Near) -> tuple[Kinematics, N.Near]:
-        stages = []
-
         def accel(kk, tt):
-            stages.append((kk, tt))
             w = world_at(self.w0, tt)
             return apply(self.controller, kk, w, self.p, self.own, self.model,
                          N.obstacle_slots(near, tt), N.robot_slots(near, kk, w))
 
-        k_new = self.integrate(accel, k, t, self.p.sim, self.sat)
-        for kk, tt in stages[1:]:  # RK4: every stage state must lie within the skin too
-            near = N.flag_stage(near, kk, self.w0, tt, self.skin)
-        return k_new, near
+        if not self.rk4:
+            return self.integrate(accel, k, t, self.p.sim, self.sat), near
+
+        def check(kk, tt, overflow):  # every stage state must lie within the skin too
+            return N.flag_stage(near._replace(overflow=overflow), kk, self.w0, tt,
+                                self.skin).overflow
+
+        # the stages as a loop: unrolled, each stage's gathers recompute the stage before
+        k_new, overflow = rk4_looped(accel, k, t, self.p.sim, self.sat, check, near.overflow)
+        return k_new, near._replace(overflow=overflow)
 
     def sample(self, prev: Kinematics, k: Kinematics, w: World, near: N.Near,
                t) -> M.StepSample:

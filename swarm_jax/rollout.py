@@ -153,6 +153,34 @@ class _Scan(NamedTuple):
     w0: World
     dtype: object
     record: bool
+    progress: bool = False
+
+
+#: The host functions the rollout's progress callback reports to, innermost last
+#: (:func:`_reporting`); the program only carries the callback when asked for it.
+_PROGRESS: list[Callable[[int], None]] = []
+
+
+def _tick(steps, ok) -> None:
+    """The callback of a rollout with progress: ``steps`` done (``ok``: the block's finiteness
+    check, passed so that the callback runs after the block's steps)."""
+    if _PROGRESS:
+        _PROGRESS[-1](int(steps))
+
+
+class _reporting:
+    """``with _reporting(fn):`` the progress of the rollouts run inside goes to ``fn(steps)``."""
+
+    def __init__(self, fn: Callable[[int], None] | None):
+        self.fn = fn
+
+    def __enter__(self):
+        if self.fn is not None:
+            _PROGRESS.append(self.fn)
+
+    def __exit__(self, *exc):
+        if self.fn is not None:
+            _PROGRESS.remove(self.fn)
 
 
 def _step(s: _Scan, c: Steps, i) -> tuple[Steps, None]:
@@ -179,6 +207,8 @@ def _block(s: _Scan, c: Blocks, idx) -> tuple[Blocks, Kinematics | None]:
     ok = jnp.all((jnp.isfinite(k.p) & jnp.isfinite(k.v)) | ~s.w0.rmask, axis=0)
     # a diverged variant is frozen at its last finite state and flagged; its batch
     # neighbours are untouched (everything is element-wise in the batch)
+    if s.progress:  # the steps done, to the host; reads nothing the metrics or the state use
+        jax.debug.callback(_tick, idx[-1] + 1, ok)
     k = Kinematics(*(jnp.where(ok, a, b) for a, b in zip(k, k_start, strict=True)))
     prev = Kinematics(*(jnp.where(ok, a, b) for a, b in zip(prev, k_start, strict=True)))
     ms = ms._replace(nonfinite=ms.nonfinite | ~ok)
@@ -204,10 +234,10 @@ def _trajectory(rec: Kinematics, sim: SimOptions, p: Params, dtype) -> Trajector
 
 
 def _scan(model: ModelOptions, sim: SimOptions, controller: Controller, p: Params,
-          scn: Scenario, own) -> Rollout:
+          scn: Scenario, own, progress: bool = False) -> Rollout:
     """The rollout on scenario leaves ``(*B, n)`` and params leaves ``(*B)``, any ``B``: the
     state moved robots-first, ``n_steps / metric_every`` blocks scanned, the metrics
-    finalised."""
+    finalised. ``progress``: report the steps done after every block (:func:`_reporting`)."""
     dtype = scn.robot_x.dtype
     # positions and velocities packed as complex numbers: one output array per planar
     # vector, so that XLA:CPU computes each field once (swarm_jax.controller)
@@ -215,7 +245,7 @@ def _scan(model: ModelOptions, sim: SimOptions, controller: Controller, p: Param
     k0 = Kinematics(p0, jnp.zeros_like(p0))
     w0 = world(scn)
     path = pair_path(model, sim, p, w0, controller, own)
-    s = _Scan(path, p, w0, dtype, bool(sim.record_every))
+    s = _Scan(path, p, w0, dtype, bool(sim.record_every), progress)
     every = sim.metric_every
     blocks = jnp.arange(sim.n_steps).reshape(sim.n_steps // every, every)
     none = M.no_sample(k0.p.shape[1:], dtype)
@@ -241,7 +271,8 @@ def _broadcast(params: Params, scn: Scenario) -> tuple[Params, Scenario, tuple[i
     return p, scn, batch
 
 
-def _minor_axis(model, sim, controller, params: Params, scn: Scenario, own) -> Rollout:
+def _minor_axis(model, sim, controller, params: Params, scn: Scenario, own,
+                progress: bool = False) -> Rollout:
     """The batch flattened, padded to whole blocks of :data:`LANES` and laid ``(n, 1, V)``
     (the module's docstring says why), rolled out, and brought back to ``B``."""
     p, scn, batch = _broadcast(params, scn)
@@ -249,11 +280,12 @@ def _minor_axis(model, sim, controller, params: Params, scn: Scenario, own) -> R
     v_pad = -(-v // LANES) * LANES
     p = jax.tree_util.tree_map(lambda x: _to_lanes(x, 0, v, v_pad), p)
     scn = jax.tree_util.tree_map(lambda x: _to_lanes(x, x.ndim - len(batch), v, v_pad), scn)
-    out = _scan(model, sim, controller, p, scn, own)
+    out = _scan(model, sim, controller, p, scn, own, progress)
     return jax.tree_util.tree_map(lambda x: _from_lanes(x, batch, v), out)
 
 
-def _vmap(model, sim, controller, params: Params, scn: Scenario, own) -> Rollout:
+def _vmap(model, sim, controller, params: Params, scn: Scenario, own,
+          progress: bool = False) -> Rollout:
     """``jax.vmap`` of the single-swarm rollout over the flattened batch (the reference)."""
     p, scn, batch = _broadcast(params, scn)
     v = math.prod(batch)
@@ -268,7 +300,7 @@ BATCHINGS = {"minor_axis": _minor_axis, "vmap": _vmap}
 
 def make_rollout(model: ModelOptions, sim: SimOptions,
                  batching: Literal["minor_axis", "vmap"] = "minor_axis",
-                 controller: Controller = PAPER) -> Callable:
+                 controller: Controller = PAPER, progress: bool = False) -> Callable:
     """Factory of the pure rollout function for the given static options and control law
     (:class:`swarm_jax.controller.Controller`, default the paper's):
     ``rollout(params, scenario, own=None) -> Rollout`` (``own``: the controller's own params
@@ -279,11 +311,19 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
     concrete inputs to be decided and sized, which the drivers do (:func:`simulate`, the
     sweep engine, both through :func:`swarm_jax.neighbours.resolve`), so here it runs the
     dense path.
+
+    ``progress``: after every block of ``sim.metric_every`` steps the program calls back to
+    the host with the steps done (:func:`simulate`'s ``progress``; ``minor_axis`` only). The
+    callback reads nothing the step computes with: the numbers are the same bits.
     """
     check_arguments(model=model, sim=sim)
     if batching not in BATCHINGS:
         raise SwarmJaxError(f"batching must be 'minor_axis' or 'vmap', got {batching!r}")
-    return partial(_rollout, BATCHINGS[batching], model, sim, controller)
+    if progress and batching != "minor_axis":
+        raise SwarmJaxError("progress is reported by the minor_axis batching only")
+    if not progress:  # the rollout as it always was
+        return partial(_rollout, BATCHINGS[batching], model, sim, controller)
+    return partial(_rollout, partial(_minor_axis, progress=True), model, sim, controller)
 
 
 def _rollout(batched: Callable, model, sim, controller, params: Params, scn: Scenario,
@@ -317,13 +357,13 @@ def _simulate_fn(top_level: bool = True) -> Callable:
     """The jitted rollout behind :func:`simulate`: with :data:`COMPILER_OPTIONS` when it is the
     top-level program (``top_level``), a plain ``jax.jit`` inside another transformation (JAX
     takes compiler options on the outermost jit only; there the caller's jit decides them)."""
-    def run(params, scn, own, model, sim, batching, controller):
+    def run(params, scn, own, model, sim, batching, controller, progress=False):
         # a plain tuple out of the program, (metrics, trajectory) or with the overflow bits:
         # the program's results are named by their place in it (jax.result_info, part of the
         # program's text), as they always were
-        return tuple(make_rollout(model, sim, batching, controller)(params, scn, own))
+        return tuple(make_rollout(model, sim, batching, controller, progress)(params, scn, own))
 
-    names = ("model", "sim", "batching", "controller")
+    names = ("model", "sim", "batching", "controller", "progress")
     return jit(run, static_argnames=names) if top_level else jax.jit(run, static_argnames=names)
 
 
@@ -353,7 +393,8 @@ def _lane_fns() -> tuple[Callable, Callable]:
     return (jax.jit(pad, static_argnames="v_pad"), jax.jit(unpad, static_argnames="batch"))
 
 
-def _run(params, scn, own, model, sim, batching, controller=PAPER, top: bool = True):
+def _run(params, scn, own, model, sim, batching, controller=PAPER, top: bool = True,
+         progress: bool = False):
     """The compiled rollout, the batch padded to whole blocks of :data:`LANES` outside the
     program: every batch of as many blocks (a single run, 17 variants, 64) runs one program,
     compiled once. The program pads nothing itself then (its batch is whole blocks), so each
@@ -366,7 +407,8 @@ def _run(params, scn, own, model, sim, batching, controller=PAPER, top: bool = T
     batch = batch_shape(params, scn)
     v_pad = -(-math.prod(batch) // LANES) * LANES
     pad, unpad = _lane_fns()
-    out = fn(*pad(params, scn, v_pad=v_pad), own, model, sim, batching, controller)
+    extra = {"progress": True} if progress else {}  # none: the call it always was
+    out = fn(*pad(params, scn, v_pad=v_pad), own, model, sim, batching, controller, **extra)
     return Rollout(*unpad(out, batch=batch))
 
 
@@ -396,7 +438,8 @@ def check_arguments(params=None, scn=None, model=None, sim=None) -> None:
 
 def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
              sim: SimOptions | None = None, batching: str = "minor_axis",
-             controller: Controller = PAPER, own=None):
+             controller: Controller = PAPER, own=None,
+             progress: Callable[[int], None] | None = None):
     """Jitted rollout of one scenario or a batch: ``(Metrics, Trajectory | None)``.
 
     ``params`` leaves scalars or of the batch shape ``B``; ``scn`` leaves ``(*B, n)``
@@ -426,6 +469,11 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     capacities change no number while nothing overflows), so no result is ever truncated.
     Inside a transformation the neighbour path cannot rerun, so ``auto`` runs dense there.
 
+    ``progress``: ``progress(steps)`` is called on the host with the steps done after every
+    block of ``sim.metric_every`` steps of the run (the program then carries a callback, and
+    is compiled apart; overflow reruns report nothing). Top level and ``minor_axis`` only.
+    The results are the same bits with it and without it.
+
     The first call turns on the persistent compilation cache (:mod:`swarm_jax.compilation_cache`:
     ``$SWARM_JAX_COMPILATION_CACHE``, default ``~/.cache/swarm_jax/xla``), unless one was chosen.
     """
@@ -437,6 +485,10 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
         raise SwarmJaxError(f"controller must be a swarm_jax.controller.Controller, got "
                             f"{type(controller).__name__}")
     top = _top_level((params, scn, own))
+    if progress is not None and not (top and batching == "minor_axis"):
+        raise SwarmJaxError("simulate(progress=...) needs the minor_axis batching at the top "
+                            "level (not under jax.jit, jax.vmap or jax.grad)")
+    ask = progress is not None
     concrete = top
     if _concrete(scn):
         validate_scenario(scn)
@@ -448,7 +500,10 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     elif sim.neighbours == "auto":
         sim = dataclasses.replace(sim, neighbours="dense")
     if sim.neighbours == "dense":
-        out = _run(params, scn, own, model, sim, batching, controller, top)
+        with _reporting(progress):
+            out = _run(params, scn, own, model, sim, batching, controller, top, ask)
+            if ask:  # the callbacks come while it runs: wait for it in here
+                jax.block_until_ready(out)
         return out.metrics, out.trajectory
     if not concrete:
         raise ValueError("sim.neighbours='cells' under jax.jit, jax.vmap or jax.grad: the "
@@ -456,7 +511,10 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
                          "inputs; call simulate outside the transformation, or use "
                          "make_rollout (its Rollout.overflow)")
     N.check_params(params)
-    out = _run(params, scn, own, model, sim, batching, controller)
+    with _reporting(progress):
+        out = _run(params, scn, own, model, sim, batching, controller, progress=ask)
+        if ask:
+            jax.block_until_ready(out)
     return _rerun_overflows(params, scn, model, sim, batching, out, controller, own)
 
 

@@ -8,6 +8,7 @@ figures from it).
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -97,7 +98,7 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
     figures. Says what it does on the ``swarm_jax`` logger, with timings; ``report(record)``
     is called once the metrics are in, before anything is drawn (``swarm-sim`` prints them
     there). Returns the record of ``metrics.json``."""
-    from swarm_jax.cli.terminal import compile_clock
+    from swarm_jax.cli.terminal import SimulatedTime, compile_clock
 
     built = C.build(cfg)
     n = batch_size(built.scenarios)
@@ -107,10 +108,18 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
     scn = take(built.scenarios, idx)
     log.info(what_runs(cfg, built, scn))
     log.info("compiling and running %d steps ...", built.sim.n_steps)
+    # on a terminal, a bar over the simulated time (the program then reports every
+    # sim.metric_every steps; the numbers are the same bits)
+    bar = (SimulatedTime(built.sim.n_steps, float(built.params.sim.dt))
+           if sys.stderr.isatty() else None)
     t0 = time.perf_counter()
-    with compile_clock() as clock:
-        metrics, traj = simulate(built.params, scn, built.model, built.sim)
-        jax.block_until_ready(metrics)
+    try:
+        with compile_clock() as clock:
+            metrics, traj = simulate(built.params, scn, built.model, built.sim, progress=bar)
+            jax.block_until_ready(metrics)
+    finally:
+        if bar is not None:
+            bar.close()
     wall = time.perf_counter() - t0
     log.info(clock.done(wall))
     m = {k: _json_value(v) for k, v in vars(metrics).items()}

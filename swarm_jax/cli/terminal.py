@@ -105,3 +105,23 @@ def metric_lines(metrics: dict) -> list[str]:
     """``  name  value`` for every metric, aligned, rounded by :func:`format_metric`."""
     width = max(map(len, metrics), default=0)
     return [f"  {k:<{width}}  {format_metric(k, v)}" for k, v in metrics.items()]
+
+
+class SimulatedTime:
+    """A bar over the simulated time of one long run (``swarm-sim`` on a terminal), drawn by
+    tqdm on stderr: ``bar(steps)`` moves it to ``steps * dt`` seconds, the rollout's progress
+    callback (:func:`swarm_jax.simulate`'s ``progress``); ``bar.close()`` ends it."""
+
+    def __init__(self, n_steps: int, dt: float, desc: str = "simulated"):
+        from tqdm.auto import tqdm
+
+        self.dt = dt
+        self.bar = tqdm(total=n_steps * dt, desc=desc, unit="s", smoothing=0.1,
+                        bar_format="{desc} {n:.4g} of {total:.4g} s |{bar}| "
+                                   "{percentage:3.0f}% [{elapsed}<{remaining}]")
+
+    def __call__(self, steps: int) -> None:
+        self.bar.update(steps * self.dt - self.bar.n)
+
+    def close(self) -> None:
+        self.bar.close()

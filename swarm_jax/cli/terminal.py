@@ -115,12 +115,15 @@ class SimulatedTime:
     def __init__(self, n_steps: int, dt: float, desc: str = "simulated"):
         from tqdm.auto import tqdm
 
-        self.dt = dt
+        self.dt, self.first = dt, True
         self.bar = tqdm(total=n_steps * dt, desc=desc, unit="s", smoothing=0.1,
                         bar_format="{desc} {n:.4g} of {total:.4g} s |{bar}| "
                                    "{percentage:3.0f}% [{elapsed}<{remaining}]")
 
     def __call__(self, steps: int) -> None:
+        if self.first:  # the clock from the first block on: the compile time is not the run's
+            self.first = False
+            self.bar.reset(total=self.bar.total)
         self.bar.update(steps * self.dt - self.bar.n)
 
     def close(self) -> None:

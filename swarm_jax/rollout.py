@@ -31,6 +31,7 @@ bitwise) and for the benchmarks.
 # (no postponed annotations: the NamedTuples' field types must be real objects for the API
 # reference, which reads them from each tuple's generated __new__)
 
+import contextlib
 import dataclasses
 import math
 from collections.abc import Callable
@@ -168,19 +169,18 @@ def _tick(steps, ok) -> None:
         _PROGRESS[-1](int(steps))
 
 
-class _reporting:
-    """``with _reporting(fn):`` the progress of the rollouts run inside goes to ``fn(steps)``."""
-
-    def __init__(self, fn: Callable[[int], None] | None):
-        self.fn = fn
-
-    def __enter__(self):
-        if self.fn is not None:
-            _PROGRESS.append(self.fn)
-
-    def __exit__(self, *exc):
-        if self.fn is not None:
-            _PROGRESS.remove(self.fn)
+@contextlib.contextmanager
+def _reporting(fn: Callable[[int], None] | None):
+    """``with _reporting(fn):`` the progress of the rollouts run inside goes to ``fn(steps)``
+    (``None``: nowhere)."""
+    if fn is None:
+        yield
+        return
+    _PROGRESS.append(fn)
+    try:
+        yield
+    finally:
+        _PROGRESS.remove(fn)
 
 
 def _step(s: _Scan, c: Steps, i) -> tuple[Steps, None]:

@@ -176,3 +176,12 @@ def test_a_late_key_enters_the_definition_only_where_it_is_read():
     assert late["sim"]["neighbour_skin"] == C.SimConfig().neighbour_skin
     assert {k: v for k, v in late["sim"].items() if k not in C.LATE_KEYS[0][1] + C.LATE_KEYS[
         1][1]} == plain["sim"]
+
+
+
+def test_the_large_scene_study_runs_64_robot_scenes_on_the_lists_under_two_sharings():
+    st = C.study(_compose_sweep("sweep=large_scenes"))
+    assert st.sim.neighbours == "cells"  # auto: the lists at this size
+    assert [r.model.obstacle_sum for r in st.readings] == ["mean", "neighbourhood"]
+    assert sorted(set(st.scenarios.family)) == ["forest", "maze"]
+    assert st.scenarios.batch.robot_x.shape[-1] == 64

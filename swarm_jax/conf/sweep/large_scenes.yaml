@@ -4,9 +4,9 @@
 # under two readings of the shared obstacle term of eq. (11): `mean` (the calibrated default)
 # and `neighbourhood` (each robot shares the obstacle forces of the robots linked to it). The
 # scenes run on the neighbour lists (sim.neighbours=auto picks them at this size), 600 s
-# simulated. 18 points x 4 scenes x 2 readings = 144 variants, two compiled programs (one
-# per reading). Heatmaps of escape over (c1, c2) per reading and scene family, and the
-# formation error, in the study directory.
+# simulated. 14 feasible points (c1 < c2) x 4 scenes x 2 readings = 112 variants, one compiled
+# program per reading; the heatmaps show escape and formation error over (c1, c2) per reading,
+# over the four scenes and both k_2j. About 36 min on a 2-core CPU (docs/large_swarms.md).
 #   swarm-sweep sweep=large_scenes
 sweep:
   name: large_scenes

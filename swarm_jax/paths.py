@@ -106,8 +106,9 @@ class Lists:
     ``refresh`` makes the lists complete for the state ``k`` at time ``t`` (with RK4, for the
     step about to be taken as well); ``advance`` integrates over them (RK4's stages 2-4 as a
     loop, :func:`swarm_jax.dynamics.rk4_looped`: the same numbers at about 4 Euler steps'
-    cost) and flags an RK4 stage that left the skin; ``overflow`` gives the bits of every variant that outgrew the
-    capacities (its results are not to be used: :func:`swarm_jax.neighbours.rerun_overflows`).
+    cost) and flags an RK4 stage that left the skin; ``overflow`` gives the bits of every
+    variant that outgrew the capacities (its results are not to be used:
+    :func:`swarm_jax.neighbours.rerun_overflows`).
     """
 
     def __init__(self, model: ModelOptions, sim: SimOptions, p: Params, w0: World,

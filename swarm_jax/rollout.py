@@ -15,17 +15,31 @@ leaves ``(V, n)``; params leaves are scalars or ``(V,)``; a single scenario broa
 batch of params (and the other way round). Inside, the batch moves to the minor axis once,
 before the scan, and the step runs on robots-first arrays (:mod:`swarm_jax.controller`).
 
-**Lane padding.** The batch is padded to a multiple of :data:`LANES` variants (repeating the last
-one) and laid out ``(n, 1, V)``; :func:`simulate` pads before the compiled program, so every
-batch of as many blocks (a single run, 23 variants, 64) runs one program, compiled once.
+**Layouts.** ``batching="auto"`` (the default) chooses by the scene's shapes alone
+(:func:`layout`, never the batch, so that a sweep's row and its replay, a chunk and a single
+run take the same one): the lane layout ``minor_axis`` for small scenes such as the paper's,
+``per_variant`` from :data:`LAYOUT_PAIRS` dense pairs up.
+
+**Lane padding.** On the lane layout the batch is padded to a multiple of :data:`LANES` variants
+(repeating the last one) and laid out ``(n, 1, V)``; :func:`simulate` pads before the compiled
+program, so every batch of as many blocks (a single run, 23 variants, 64) runs one program,
+compiled once.
 Measured, a variant's results are then the same bits in a batch of 1, of 17 or of 4096, at any
 position and on one or two devices (``tests/test_rollout.py``);
 unpadded, XLA:CPU compiled a short or ragged batch to other vector code (other fused
 multiply-adds) and a variant's last bits depended on the size of its batch. The unit axis is
 for speed: ``(n, 1, V)`` runs about 15 % faster than ``(n, V)`` on this project's CPU
-(``python -m benchmarks.ab``). ``batching="vmap"`` instead maps ``jax.vmap`` over the
-single-swarm rollout: the textbook layout, kept as the reference (equal to a tolerance, not
-bitwise) and for the benchmarks.
+(``python -m benchmarks.ab``). But a single run then costs what 64 do, which at large ``N``
+is seconds: ``batching="per_variant"`` runs the single-swarm rollout one variant at a time
+(``lax.map`` over the flattened batch: robots, obstacles and pairs on the vector lanes,
+nothing padded). Its loop body is one program whatever the batch's size, so a variant's bits
+do not depend on the batch there either, a loop of one trip included
+(``tests/test_layout.py``); it equals the lane layout to a tolerance, not bitwise. At the
+threshold the two cost about the same per variant in a full batch; below it the lanes win
+(7x at 16 robots among 64 obstacles), above it a single run is up to 64x faster one variant
+at a time (``python -m benchmarks.single_run``). ``batching="vmap"`` instead maps
+``jax.vmap`` over the single-swarm rollout: the textbook layout, kept as the reference (equal
+to a tolerance, not bitwise) and for the benchmarks.
 """
 
 # (no postponed annotations: the NamedTuples' field types must be real objects for the API
@@ -263,16 +277,67 @@ def _vmap(model, sim, controller, params: Params, scn: Scenario, own) -> Rollout
     return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
 
 
-BATCHINGS = {"minor_axis": _minor_axis, "vmap": _vmap}
+def _per_variant(model, sim, controller, params: Params, scn: Scenario, own) -> Rollout:
+    """``lax.map`` of the single-swarm rollout over the flattened batch: one variant at a
+    time, robots (and obstacles, pairs) on the vector lanes."""
+    p, scn, batch = _broadcast(params, scn)
+    v = math.prod(batch)
+    flat = lambda x: x.reshape((v,) + x.shape[len(batch):])  # noqa: E731
+    one = lambda ps: _scan(model, sim, controller, ps[0], ps[1], own)  # noqa: E731
+    out = lax.map(one, jax.tree_util.tree_map(flat, (p, scn)))
+    return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
+
+
+BATCHINGS = {"minor_axis": _minor_axis, "vmap": _vmap, "per_variant": _per_variant}
+
+#: ``batching`` values: ``auto`` decided by the scene's shapes (:func:`layout`).
+BATCHING_CHOICES = ("auto", *BATCHINGS)
+
+#: Scenes of at least this many dense pairs ``n (m + n)`` run one variant at a time
+#: (``per_variant``) under ``batching="auto"``; the threshold of the neighbour path's ``auto``
+#: (:data:`swarm_jax.neighbours.AUTO_PAIRS`), so every scene ``auto`` runs dense keeps the
+#: lane layout and its programs.
+LAYOUT_PAIRS = N.AUTO_PAIRS
+
+
+def layout(n_robots: int, n_obstacles: int) -> str:
+    """The batching ``auto`` takes for a scene of these shapes: ``per_variant`` (robots on the
+    vector lanes) from :data:`LAYOUT_PAIRS` dense pairs up, else ``minor_axis`` (variants on
+    them). A function of the scene alone, never of the batch: a sweep's row and its replay,
+    a chunk and a single run of the same scene take the same layout."""
+    return "per_variant" if n_robots * (n_obstacles + n_robots) >= LAYOUT_PAIRS else "minor_axis"
+
+
+def check_batching(batching) -> None:
+    """Refuse a ``batching`` that is none of :data:`BATCHING_CHOICES`, naming it."""
+    if not isinstance(batching, str) or batching not in BATCHING_CHOICES:
+        raise SwarmJaxError(f"batching must be one of {', '.join(map(repr, BATCHING_CHOICES))}, "
+                            f"got {batching!r}")
+
+
+def resolve_batching(batching: str, n_robots: int, n_obstacles: int) -> str:
+    """``batching`` with ``auto`` decided by the scene's shapes (:func:`layout`)."""
+    check_batching(batching)
+    return layout(n_robots, n_obstacles) if batching == "auto" else batching
+
+
+def lanes(batching: str, n_robots: int, n_obstacles: int) -> int:
+    """The multiple a batch is padded to under this batching and scene: :data:`LANES` on the
+    lane layout (``minor_axis``), 1 otherwise (nothing to pad, each variant runs alone)."""
+    return LANES if resolve_batching(batching, n_robots, n_obstacles) == "minor_axis" else 1
 
 
 def make_rollout(model: ModelOptions, sim: SimOptions,
-                 batching: Literal["minor_axis", "vmap"] = "minor_axis",
+                 batching: Literal["auto", "minor_axis", "per_variant", "vmap"] = "auto",
                  controller: Controller = PAPER) -> Callable:
     """Factory of the pure rollout function for the given static options and control law
     (:class:`swarm_jax.controller.Controller`, default the paper's):
     ``rollout(params, scenario, own=None) -> Rollout`` (``own``: the controller's own params
     pytree, shared by the batch). Jit it (or use :func:`simulate`).
+
+    ``batching``: ``minor_axis`` (variants on the vector lanes, ``(n, 1, V)``),
+    ``per_variant`` (a ``lax.map`` of the single-swarm rollout: robots on the lanes), ``vmap``
+    (the reference) or ``auto`` (by the scene's shapes when called, :func:`layout`).
 
     The path is taken as given (:mod:`swarm_jax.paths`): ``sim.neighbours="cells"`` (the
     neighbour lists) needs ``sim.capacities`` and reports ``Rollout.overflow``; ``auto`` needs
@@ -281,14 +346,14 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
     dense path.
     """
     check_arguments(model=model, sim=sim)
-    if batching not in BATCHINGS:
-        raise SwarmJaxError(f"batching must be 'minor_axis' or 'vmap', got {batching!r}")
-    return partial(_rollout, BATCHINGS[batching], model, sim, controller)
+    check_batching(batching)
+    return partial(_rollout, batching, model, sim, controller)
 
 
-def _rollout(batched: Callable, model, sim, controller, params: Params, scn: Scenario,
+def _rollout(batching: str, model, sim, controller, params: Params, scn: Scenario,
              own=None) -> Rollout:
-    return batched(model, sim, controller, params, scn, own)
+    batching = resolve_batching(batching, scn.n_robots, scn.n_obstacles)
+    return BATCHINGS[batching](model, sim, controller, params, scn, own)
 
 
 #: XLA compiler options for the programs that run the rollout, by backend (:func:`jit`).
@@ -354,13 +419,15 @@ def _lane_fns() -> tuple[Callable, Callable]:
 
 
 def _run(params, scn, own, model, sim, batching, controller=PAPER, top: bool = True):
-    """The compiled rollout, the batch padded to whole blocks of :data:`LANES` outside the
-    program: every batch of as many blocks (a single run, 17 variants, 64) runs one program,
-    compiled once. The program pads nothing itself then (its batch is whole blocks), so each
-    variant gets the bits it gets in any batch. Inside a transformation (``top`` false) the
-    rollout is called as it is (under ``vmap`` the batch seen here is not the real one, and
-    padding it would multiply the work)."""
+    """The compiled rollout; on the lane layout (``minor_axis``) the batch padded to whole
+    blocks of :data:`LANES` outside the program: every batch of as many blocks (a single run,
+    17 variants, 64) runs one program, compiled once. The program pads nothing itself then
+    (its batch is whole blocks), so each variant gets the bits it gets in any batch.
+    ``per_variant`` pads nothing (each variant runs alone, through the same loop body). Inside
+    a transformation (``top`` false) the rollout is called as it is (under ``vmap`` the batch
+    seen here is not the real one, and padding it would multiply the work)."""
     fn = _simulate_fn(top)
+    batching = resolve_batching(batching, scn.n_robots, scn.n_obstacles)
     if batching != "minor_axis" or not top:
         return Rollout(*fn(params, scn, own, model, sim, batching, controller))
     batch = batch_shape(params, scn)
@@ -395,7 +462,7 @@ def check_arguments(params=None, scn=None, model=None, sim=None) -> None:
 
 
 def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
-             sim: SimOptions | None = None, batching: str = "minor_axis",
+             sim: SimOptions | None = None, batching: str = "auto",
              controller: Controller = PAPER, own=None):
     """Jitted rollout of one scenario or a batch: ``(Metrics, Trajectory | None)``.
 
@@ -415,6 +482,12 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     outermost jit only): ``swarm_jax.rollout.jit(simulate, static_argnames=...)`` gives a
     jitted ``simulate`` with this project's options, the same bits as ``simulate``.
 
+    ``batching``: how the batch is laid out (:func:`make_rollout`): ``auto`` (the default)
+    decides by the scene's shapes (:func:`layout`): ``minor_axis`` for small scenes such as the
+    paper's (variants on the vector lanes, padded to :data:`LANES`), ``per_variant`` for large
+    ones (one variant at a time, robots on the lanes: a single run costs one variant, not 64).
+    Either way a variant's bits do not depend on its batch. ``vmap``: the reference.
+
     ``controller``: the control law (:class:`swarm_jax.controller.Controller`; default the
     paper's, eq. 8) and ``own`` its own params pytree (shared by the batch); the limits, the
     integrator and the metrics are the same for every law.
@@ -433,6 +506,7 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     model = DEFAULT_MODEL if model is None else model
     sim = SimOptions() if sim is None else sim
     check_arguments(params, scn, model, sim)
+    check_batching(batching)
     if not isinstance(controller, Controller):
         raise SwarmJaxError(f"controller must be a swarm_jax.controller.Controller, got "
                             f"{type(controller).__name__}")

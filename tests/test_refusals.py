@@ -275,7 +275,7 @@ API_CASES = [
      "sim must be a swarm_jax.SimOptions, got int 5"),
     ("make_rollout(batching='rows')", lambda: sj.make_rollout(sj.DEFAULT_MODEL, SimOptions(),
                                                              batching="rows"),
-     "batching must be 'minor_axis' or 'vmap', got 'rows'"),
+     "batching must be one of 'auto', 'minor_axis', 'vmap', 'per_variant', got 'rows'"),
     ("make_step(model='x')", lambda: sj.make_step("paper_literal"),
      "model must be a swarm_jax.ModelOptions"),
     ("make_step(integrator='euler')", lambda: sj.make_step(integrator="euler"),

@@ -275,7 +275,7 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
     from swarm_jax.cli.terminal import compile_clock
     from swarm_jax.metrics import METRIC_NAMES
     from swarm_jax.params import PARAM_NAMES, as_arrays, flat_params
-    from swarm_jax.rollout import LANES
+    from swarm_jax.rollout import lanes
 
     every = study.sim.metric_every
     rec = record_every or max(every, round(RECORD_EVERY / every) * every)
@@ -306,9 +306,11 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
         # the parameter point of each variant from its row, gathered inside the program as the
         # sweep gathers it from the study's points
         # whole lane blocks, padded with a repeat as the sweep pads its chunks: any choice of
-        # up to LANES variants of a reading is one compiled program
+        # up to LANES variants of a reading is one compiled program (a large scene, one
+        # variant at a time, pads nothing: swarm_jax.rollout.layout)
         v = len(part)
-        rows_p = np.r_[np.arange(v), np.full(-(-v // LANES) * LANES - v, v - 1)]
+        L = lanes("auto", sc.batch.n_robots, sc.batch.n_obstacles)
+        rows_p = np.r_[np.arange(v), np.full(-(-v // L) * L - v, v - 1)]
         pts = {k: jnp.asarray(part[k].to_numpy()[rows_p], dtype) for k in swept}
         fn = _replay_program(rd.model, sim, swept)
         say(f"reading {rd.name}: compiling and running {v} variant{'' if v == 1 else 's'} "

@@ -32,6 +32,7 @@ from swarm_jax.params import (
     dtype_violations,
     validate_params,
 )
+from swarm_jax.rollout import layout
 from swarm_jax.space import DESIGNS, Axis, Space
 from swarm_jax.sweep import Execution, Reading, Study, scenario_set
 
@@ -156,12 +157,14 @@ LATE_KEYS = (
 )
 
 
-def id_definition(cfg, sim: SimOptions) -> dict:
+def id_definition(cfg, sim: SimOptions, batching: str = "minor_axis") -> dict:
     """The definition a study's id hashes (:attr:`swarm_jax.sweep.Study.study_id`) and its
     manifest records: the resolved :data:`ID_NODES` of ``cfg``, less each key of
     :data:`LATE_KEYS` where it does not enter (so that the studies defined before it keep
     their ids), with ``sim.neighbours`` the path ``sim`` takes where it is not the dense one
-    (``cells``, which an ``auto`` resolved to)."""
+    (``cells``, which an ``auto`` resolved to), and ``batching`` the layout the study's scenes
+    run in (:func:`swarm_jax.rollout.layout`) where it is not the lane layout every study
+    ran in before it existed (it decides a variant's last bits)."""
     d = {k: _plain(cfg[k]) for k in ID_NODES}
     space = d["sweep"]["space"]
     nodes = {"sim": [d["sim"]], "space": [space], "axis": space["axes"],
@@ -173,6 +176,8 @@ def id_definition(cfg, sim: SimOptions) -> dict:
                     node.pop(k, None)
     if sim.neighbours != "dense":
         d["sim"]["neighbours"] = "cells"
+    if batching != "minor_axis":
+        d["batching"] = batching
     return d
 
 
@@ -211,6 +216,7 @@ def study(cfg):
     if len(set(rnames)) != len(rnames):
         raise ConfigError(f"sweep.readings: names must be unique, got {rnames}")
     sim = _resolve_neighbours(sim, parts)
-    definition = id_definition(cfg, sim)
-    return Study(name=s.name, space=space, base=base, scenarios=scenario_set(parts),
+    scns = scenario_set(parts)
+    definition = id_definition(cfg, sim, layout(scns.batch.n_robots, scns.batch.n_obstacles))
+    return Study(name=s.name, space=space, base=base, scenarios=scns,
                  readings=tuple(readings), sim=sim, definition=definition)

@@ -23,7 +23,7 @@ from swarm_jax.params import (
     flat_params,
     limits_name,
 )
-from swarm_jax.rollout import LANES
+from swarm_jax.rollout import lanes, layout
 from swarm_jax.sweep.files import (
     MANIFEST,
     OUTPUTS,
@@ -151,9 +151,11 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
     C = execution.chunk_size
     devices = tuple(jax.local_devices())
     n_dev = len(devices)
-    # every device gets whole lane blocks (swarm_jax.rollout.LANES): the same compiled loops
-    # for every chunk size and device count, hence the same bits for every variant
-    C_pad = math.ceil(C / (n_dev * LANES)) * n_dev * LANES
+    # every device gets whole lane blocks (swarm_jax.rollout.LANES) on the lane layout: the
+    # same compiled loops for every chunk size and device count, hence the same bits for every
+    # variant; one variant at a time (large scenes, swarm_jax.rollout.layout) pads nothing
+    L = lanes("auto", study.scenarios.batch.n_robots, study.scenarios.batch.n_obstacles)
+    C_pad = math.ceil(C / (n_dev * L)) * n_dev * L
     with study_lock(out_dir, log):
         manifest = read_manifest(out_dir)
         if manifest is not None:
@@ -226,7 +228,9 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
         rd = study.readings[r]
         base = as_arrays(rd.base(study.base), dtype)
         sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
-        fn, _, bat = _chunk_program(rd.model, sim, tuple(points), devices, study.controller)
+        batching = layout(study.scenarios.batch.n_robots, study.scenarios.batch.n_obstacles)
+        fn, _, bat = _chunk_program(rd.model, sim, tuple(points), devices, study.controller,
+                                    batching)
         idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
         t0 = time.perf_counter()
         if bar is not None:  # the bar says why it stands still

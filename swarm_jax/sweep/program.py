@@ -10,6 +10,7 @@ from collections.abc import Callable
 import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from jax.sharding import PartitionSpec as P
 
 from swarm_jax import names
 from swarm_jax import neighbours as N
@@ -26,16 +27,19 @@ from swarm_jax.sweep.study import StudyError
 
 
 def make_chunk_fn(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
-                  controller: Controller = PAPER) -> Callable:
+                  controller: Controller = PAPER, batching: str = "auto") -> Callable:
     """``f(base, points, scenarios, p_idx, s_idx, own=None) -> Metrics (C,)``: gathers each
     variant's parameters and scenario inside the compiled program, then rolls the chunk out
     under ``controller`` (``own``: its params).
 
     On the neighbour path (``sim.neighbours == "cells"``, with ``sim.capacities``) it returns
     ``(Metrics (C,), overflow (C,))``: the variants flagged in ``overflow`` outgrew the
-    capacities and are rerun by the engine (:func:`_rerun_overflows`)."""
+    capacities and are rerun by the engine (:func:`_rerun_overflows`).
+
+    ``batching`` as :func:`swarm_jax.make_rollout` takes it (``auto``: by the scene's shapes,
+    the rule :func:`swarm_jax.simulate` and a replay follow too)."""
     cells = sim.neighbours == "cells"
-    rollout = make_rollout(model, sim, controller=controller)
+    rollout = make_rollout(model, sim, batching, controller=controller)
 
     def chunk(base: Params, points: dict, scn: S.Scenario, p_idx, s_idx, own=None):
         over = {k: points[k][p_idx] for k in swept}
@@ -48,17 +52,23 @@ def make_chunk_fn(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
 
 @functools.lru_cache(maxsize=8)
 def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
-                   devices: tuple, controller: Controller = PAPER
+                   devices: tuple, controller: Controller = PAPER, batching: str = "minor_axis"
                    ) -> tuple[Callable, NamedSharding, NamedSharding]:
     """The jitted chunk function of a reading, and its (replicated, batch) shardings.
+    ``batching``: the layout decided for the study's scenes (:func:`swarm_jax.rollout.layout`);
+    ``per_variant`` on several devices runs each device's share of the chunk as its own loop
+    (``shard_map``), the loop a single run compiles.
 
     Kept per process, so that a second run of the same shapes (a resume, another shard, a
     notebook rerun) reuses the compiled program instead of compiling again.
     """
     mesh = Mesh(np.asarray(devices), ("v",))
     rep, bat = NamedSharding(mesh, PartitionSpec()), NamedSharding(mesh, PartitionSpec("v"))
-    fn = jit(make_chunk_fn(model, sim, swept, controller),
-             in_shardings=(rep, rep, rep, bat, bat, rep), out_shardings=bat)
+    chunk = make_chunk_fn(model, sim, swept, controller, batching)
+    if batching == "per_variant" and len(devices) > 1:
+        chunk = jax.shard_map(chunk, mesh=mesh, in_specs=(P(), P(), P(), P("v"), P("v"), P()),
+                              out_specs=P("v"), check_vma=False)
+    fn = jit(chunk, in_shardings=(rep, rep, rep, bat, bat, rep), out_shardings=bat)
     return fn, rep, bat
 
 

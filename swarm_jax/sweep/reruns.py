@@ -18,7 +18,7 @@ from swarm_jax.params import (
     Params,
     SimOptions,
 )
-from swarm_jax.rollout import LANES
+from swarm_jax.rollout import lanes, layout
 from swarm_jax.sweep.program import _chunk_program
 from swarm_jax.sweep.study import StudyError
 
@@ -33,8 +33,9 @@ def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: Mod
     none overflows); their rows of ``host`` are replaced in place. Returns the number of
     variant reruns; a study error when the lists cannot grow further."""
     def rerun(todo, sim):
-        fn, _, bat = _chunk_program(model, sim, swept, devices, controller)
-        block = len(devices) * LANES
+        fn, _, bat = _chunk_program(model, sim, swept, devices, controller,
+                                    layout(scn.n_robots, scn.n_obstacles))
+        block = len(devices) * lanes("auto", scn.n_robots, scn.n_obstacles)
         size = math.ceil(len(todo) / block) * block
         vt = v[todo]
         vp = np.concatenate([vt, np.full(size - len(vt), vt[-1])])

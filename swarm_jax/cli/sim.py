@@ -75,16 +75,21 @@ def what_runs(cfg: DictConfig, built, scn) -> str:
     """The first line of ``swarm-sim``: the scene (``scn``, the one scenario that runs), the
     reading and limits, the steps, the programs to compile."""
     from swarm_jax.neighbours import mode
+    from swarm_jax.rollout import layout
 
     sim = built.sim
     n, m = int(np.sum(scn.robot_mask)), int(np.sum(scn.obstacle_mask))
     dt = float(built.params.sim.dt)
-    path = mode(sim, np.shape(scn.robot_x)[-1], np.shape(scn.obstacle_x)[-1])
-    # the done line counts every program built: the rollout and the two that pad the batch
-    # to whole lane blocks and take the padding off (swarm_jax.rollout)
-    programs = ("1 rollout program to compile, with 2 small ones padding the batch" if
-                path == "dense" else "1 rollout program to compile on the neighbour lists "
-                "(one more for each overflow rerun), with 2 small ones padding the batch")
+    shapes = np.shape(scn.robot_x)[-1], np.shape(scn.obstacle_x)[-1]
+    path = mode(sim, *shapes)
+    # the done line counts every program built: the rollout and, on the lane layout, the two
+    # that pad the batch to whole lane blocks and take the padding off (swarm_jax.rollout);
+    # a large scene runs one variant at a time and pads nothing
+    padding = (", with 2 small ones padding the batch" if layout(*shapes) == "minor_axis"
+               else ", one variant at a time (nothing padded)")
+    programs = ("1 rollout program to compile" if path == "dense" else
+                "1 rollout program to compile on the neighbour lists (one more for each "
+                "overflow rerun)") + padding
     limits = limits_name(built.params.sim.v_max, built.params.sim.u_max, built.sim.saturation)
     return (f"swarm-sim: {cfg.scenario.name} ({n} robots, {m} obstacle points), "
             f"{built.model.departures()}, limits={limits}; {sim.n_steps} steps of {dt:g} s "

@@ -34,10 +34,11 @@ is seconds: ``batching="per_variant"`` runs the single-swarm rollout one variant
 (``lax.map`` over the flattened batch: robots, obstacles and pairs on the vector lanes,
 nothing padded). Its loop body is one program whatever the batch's size, so a variant's bits
 do not depend on the batch there either, a loop of one trip included
-(``tests/test_layout.py``); it equals the lane layout to a tolerance, not bitwise. At the
-threshold the two cost about the same per variant in a full batch; below it the lanes win
-(7x at 16 robots among 64 obstacles), above it a single run is up to 64x faster one variant
-at a time (``python -m benchmarks.single_run``). ``batching="vmap"`` instead maps
+(``tests/test_layout.py``); it equals the lane layout to a tolerance, not bitwise. A full
+batch of 64 still costs less per variant on the lanes (measured: 1.25x less at 256 robots
+among 941 obstacles, 1.1-3x from the threshold up, 7x at 16 among 64, where the lanes are kept), but
+a single run of a large scene is 25x faster one variant at a time
+(``python -m benchmarks.single_run``). ``batching="vmap"`` instead maps
 ``jax.vmap`` over the single-swarm rollout: the textbook layout, kept as the reference (equal
 to a tolerance, not bitwise) and for the benchmarks.
 """
@@ -296,7 +297,7 @@ BATCHING_CHOICES = ("auto", *BATCHINGS)
 #: Scenes of at least this many dense pairs ``n (m + n)`` run one variant at a time
 #: (``per_variant``) under ``batching="auto"``; the threshold of the neighbour path's ``auto``
 #: (:data:`swarm_jax.neighbours.AUTO_PAIRS`), so every scene ``auto`` runs dense keeps the
-#: lane layout and its programs.
+#: lane layout and its programs (and every study of such scenes its id).
 LAYOUT_PAIRS = N.AUTO_PAIRS
 
 

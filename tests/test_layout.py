@@ -105,8 +105,9 @@ def test_bad_batching_is_refused_before_anything_runs(mid, bad):
 
 def test_a_replay_of_a_per_variant_study_equals_its_rows(tmp_path, monkeypatch):
     """A study whose scenes the rule runs one variant at a time (the threshold lowered so that
-    the smoke study's small scenes do): its definition records the layout, its chunks pad
-    nothing, and replays of single variants equal their rows bit for bit."""
+    the smoke study's small scenes do): its definition records the layout, and replays of a
+    few variants equal their rows bit for bit, the rows computed in chunks of 10 over the test
+    run's two host devices (each device mapping over its share, ``shard_map``)."""
     with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
         cfg = compose(config_name="swarm_sweep",
                       overrides=["sweep=ci_smoke", "sim.n_steps=30", "sim.metric_every=10"])

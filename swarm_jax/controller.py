@@ -215,7 +215,11 @@ def neighbourhood_mean(z: jax.Array, k: Kinematics, w: World, g: Gains,
             c = F.linked(d, g) & w.rmask & mj
             return lax.complex(jnp.where(c, zr, 0.0), jnp.where(c, zi, 0.0)), c.astype(dt)
 
-        near, count = robots.fold(member, (pxj, pyj, mj, take(z.real, at), take(z.imag, at)),
+        # z gathered slot by slot in a loop: z is the loop's operand, which XLA writes to
+        # memory once. Gathered outside a loop, XLA:CPU fuses the whole obstacle sum producing
+        # z into each gather, computing it again for every slot (3-4x the step of ``mean``).
+        zr, zi = lax.map(lambda a: (take(z.real, a), take(z.imag, a)), at)
+        near, count = robots.fold(member, (pxj, pyj, mj, zr, zi),
                                   lambda a, b: (a[0] + b[0], a[1] + b[1]))
         total = jnp.where(w.rmask, z, 0.0) + near
         count = w.rmask.astype(dt) + count

@@ -1,14 +1,18 @@
 """The ``neighbourhood`` reading of the shared obstacle term against ``mean``: wall time per step.
 
     python -m benchmarks.neighbourhood_cost [--size 64:256] [--batch 4] [--steps 20]
-        [--repeats 3] [--paths dense cells] [--hlo DIR]
+        [--repeats 3] [--paths dense cells] [--scene uniform|maze] [--before] [--hlo DIR]
 
 The scene is :func:`benchmarks.neighbours.scene` (``N`` lattice robots crossing ``M`` uniform
 obstacle points, one scene per variant), Table I gains without limits, semi-implicit Euler.
 For each path (``dense``: sums over every robot and obstacle; ``cells``: the neighbour lists)
 and each reading it compiles the rollout (:func:`swarm_jax.rollout.make_rollout`), times it
 (best of ``--repeats`` calls after a warm-up) and prints the wall time per step and the ratio
-``neighbourhood / mean``. ``--hlo DIR`` writes each optimized program there and prints its
+``neighbourhood / mean``. ``--scene maze``: two mazes of 3 x 3 cells of 200
+(:mod:`swarm_jax.maps`, seeds 0 and 1, ``--batch`` ignored, ``M`` the mazes' wall points), the
+scenes of ``docs/sharing.py``. ``--before`` also times, on the lists, the formulation before
+(``z`` gathered outside any loop, which XLA:CPU fused with the obstacle sum producing it).
+``--hlo DIR`` writes each optimized program there and prints its
 count of fusions. The machine's load average is printed at the start and the end: on a shared
 machine the absolute times move with it.
 """
@@ -23,6 +27,31 @@ import time
 from pathlib import Path
 
 from benchmarks.common import configure_jax
+
+
+def gathered_outside(z, k, w, g, robots=None):
+    """``neighbourhood_mean`` as it was on the lists: ``z`` gathered outside any loop."""
+    import jax.numpy as jnp
+    from jax import lax
+
+    from swarm_jax import fields as F
+    from swarm_jax.neighbours import take
+
+    assert robots is not None, "the lists' formulation only"
+    dt = k.px.dtype
+    j, pxj, pyj, _, _, mj = robots.others
+    at = jnp.maximum(j, 0)
+
+    def member(pxj, pyj, mj, zr, zi):
+        d = F.unit(k.px - pxj, k.py - pyj)[0]
+        c = F.linked(d, g) & w.rmask & mj
+        return lax.complex(jnp.where(c, zr, 0.0), jnp.where(c, zi, 0.0)), c.astype(dt)
+
+    near, count = robots.fold(member, (pxj, pyj, mj, take(z.real, at), take(z.imag, at)),
+                              lambda a, b: (a[0] + b[0], a[1] + b[1]))
+    total = jnp.where(w.rmask, z, 0.0) + near
+    count = w.rmask.astype(dt) + count
+    return total / jnp.maximum(count, 1.0)
 
 
 def time_rollout(model, sim, params, scn, repeats: int, hlo: Path | None, name: str) -> dict:
@@ -61,6 +90,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--paths", nargs="+", default=["dense", "cells"],
                     choices=["dense", "cells"])
+    ap.add_argument("--scene", choices=["uniform", "maze"], default="uniform")
+    ap.add_argument("--before", action="store_true",
+                    help="also time the lists' formulation before (z gathered outside a loop)")
     ap.add_argument("--hlo", type=Path, default=None,
                     help="write each optimized HLO program into this folder")
     args = ap.parse_args(argv)
@@ -68,25 +100,47 @@ def main(argv=None) -> dict:
     configure_jax(1)
 
     from benchmarks.neighbours import _params, scene
+    from swarm_jax import controller as C
     from swarm_jax import neighbours as N
     from swarm_jax.params import DEFAULT_MODEL, SimOptions
 
     print(f"load average at start: {os.getloadavg()}", flush=True)
-    params, scn = _params(args.batch), scene(n, m, args.batch)
+    if args.scene == "maze":
+        from swarm_jax import maps as MP
+
+        scn = MP.make_batch(MP.MapSpec(family="maze", n_robots=n, maze_cells=(3, 3),
+                                       maze_cell=200.0), 0, 2)
+        args.batch = scn.robot_x.shape[0]
+        print(f"mazes: {scn.robot_x.shape[1]} robots, {scn.obstacle_x.shape[1]} wall points",
+              flush=True)
+        params = _params(args.batch)
+    else:
+        params, scn = _params(args.batch), scene(n, m, args.batch)
     rows = {}
     for path in args.paths:
         sim = N.resolve(SimOptions(n_steps=args.steps, neighbours=path), scn, params)
-        for reading in ("mean", "neighbourhood"):
+        cases = [("mean", None), ("neighbourhood", None)]
+        if args.before and path == "cells":
+            cases.append(("neighbourhood", "before"))
+        for reading, variant in cases:
             model = dataclasses.replace(DEFAULT_MODEL, obstacle_sum=reading)
-            name = f"{path}-{reading}"
-            rec = time_rollout(model, sim, params, scn, args.repeats, args.hlo, name)
+            name = f"{path}-{reading}" + (f"-{variant}" if variant else "")
+            saved = C.neighbourhood_mean
+            if variant == "before":
+                C.neighbourhood_mean = gathered_outside
+            try:
+                rec = time_rollout(model, sim, params, scn, args.repeats, args.hlo, name)
+            finally:
+                C.neighbourhood_mean = saved
             rows[name] = rec
             print(f"{name:>20}: {rec['per_step_ms']:8.2f} ms/step (best of "
                   f"{[round(r, 3) for r in rec['runs_s']]} s for {args.steps} steps), compile "
                   f"{rec['compile_s']:.1f} s, fusions {rec.get('fusions')}, overflow "
                   f"{rec['overflow']}", flush=True)
-        ratio = rows[f"{path}-neighbourhood"]["per_step_ms"] / rows[f"{path}-mean"]["per_step_ms"]
-        print(f"{path}: neighbourhood / mean = {ratio:.2f}x", flush=True)
+        for name in rows:
+            if name.startswith(f"{path}-neighbourhood"):
+                ratio = rows[name]["per_step_ms"] / rows[f"{path}-mean"]["per_step_ms"]
+                print(f"{name} / mean = {ratio:.2f}x", flush=True)
     print(f"load average at end: {os.getloadavg()}", flush=True)
     return rows
 

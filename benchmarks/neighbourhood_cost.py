@@ -2,6 +2,7 @@
 
     python -m benchmarks.neighbourhood_cost [--size 64:256] [--batch 4] [--steps 20]
         [--repeats 3] [--paths dense cells] [--scene uniform|maze] [--before] [--hlo DIR]
+    python -m benchmarks.neighbourhood_cost --simulate 3000 [--before]
 
 The scene is :func:`benchmarks.neighbours.scene` (``N`` lattice robots crossing ``M`` uniform
 obstacle points, one scene per variant), Table I gains without limits, semi-implicit Euler.
@@ -9,12 +10,16 @@ For each path (``dense``: sums over every robot and obstacle; ``cells``: the nei
 and each reading it compiles the rollout (:func:`swarm_jax.rollout.make_rollout`), times it
 (best of ``--repeats`` calls after a warm-up) and prints the wall time per step and the ratio
 ``neighbourhood / mean``. ``--scene maze``: two mazes of 3 x 3 cells of 200
-(:mod:`swarm_jax.maps`, seeds 0 and 1, ``--batch`` ignored, ``M`` the mazes' wall points), the
+(:mod:`swarm_jax.maps`, seeds 0 and 1, ``--batch`` and ``M`` ignored), the
 scenes of ``docs/sharing.py``. ``--before`` also times, on the lists, the formulation before
 (``z`` gathered outside any loop, which XLA:CPU fused with the obstacle sum producing it).
-``--hlo DIR`` writes each optimized program there and prints its
-count of fusions. The machine's load average is printed at the start and the end: on a shared
-machine the absolute times move with it.
+``--simulate STEPS``: instead, one public ``simulate`` call per reading (``mean``, ``own``,
+``neighbourhood``; calibrated gains and limits) on the 64-robot scenes of ``docs/sharing.py``
+(two forests, two mazes), wall time including the lists' overflow reruns (logged at level
+INFO) and compiles (those not read back from the persistent compilation cache).
+``--hlo DIR`` writes each optimized program there and prints its count of fusions. The
+machine's load average is printed at the start and the end: on a shared machine the absolute
+times move with it.
 """
 
 from __future__ import annotations
@@ -82,6 +87,50 @@ def time_rollout(model, sim, params, scn, repeats: int, hlo: Path | None, name: 
     return rec
 
 
+def simulate_scenes(steps: int, before: bool) -> dict:
+    """Wall time of ``simulate`` per reading on the 64-robot scenes of ``docs/sharing.py``."""
+    import logging
+
+    import jax
+
+    import swarm_jax as sj
+    from swarm_jax import controller as C
+    from swarm_jax import maps as MP
+    from swarm_jax import scenarios as S
+    from swarm_jax.rollout import _simulate_fn
+
+    logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
+    logging.getLogger("jax").setLevel(logging.WARNING)
+    n = 64
+    specs = [MP.MapSpec(family="forest", n_robots=n, size=(800.0, 500.0), rotation="random"),
+             MP.MapSpec(family="maze", n_robots=n, maze_cells=(3, 3), maze_cell=200.0)]
+    scn = S.stack([MP.make_batch(spec, 0, 2) for spec in specs])
+    sim = sj.SimOptions(n_steps=steps, record_every=10)
+    cases = [("mean", None), ("own", None), ("neighbourhood", None)]
+    if before:
+        cases.append(("neighbourhood", "before"))
+    walls = {}
+    for reading, variant in cases:
+        model = dataclasses.replace(sj.ModelOptions(), obstacle_sum=reading)
+        name = reading + (f"-{variant}" if variant else "")
+        saved = C.neighbourhood_mean
+        if variant == "before":
+            C.neighbourhood_mean = gathered_outside
+        # simulate keeps its traced programs by (model, sim): trace the patched law anew
+        _simulate_fn.cache_clear()
+        jax.clear_caches()
+        try:
+            t0 = time.perf_counter()
+            sj.simulate(sj.Params(), scn, model, sim)
+            walls[name] = time.perf_counter() - t0
+        finally:
+            C.neighbourhood_mean = saved
+            _simulate_fn.cache_clear()
+            jax.clear_caches()
+        print(f"{name:>20}: {walls[name]:.1f} s for {steps} steps", flush=True)
+    return walls
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--size", default="64:256", help="N:M, robots and obstacle points")
@@ -93,11 +142,18 @@ def main(argv=None) -> dict:
     ap.add_argument("--scene", choices=["uniform", "maze"], default="uniform")
     ap.add_argument("--before", action="store_true",
                     help="also time the lists' formulation before (z gathered outside a loop)")
+    ap.add_argument("--simulate", type=int, default=None, metavar="STEPS",
+                    help="time simulate on docs/sharing.py's 64-robot scenes instead")
     ap.add_argument("--hlo", type=Path, default=None,
                     help="write each optimized HLO program into this folder")
     args = ap.parse_args(argv)
     n, m = (int(v) for v in args.size.split(":"))
     configure_jax(1)
+    if args.simulate is not None:
+        print(f"load average at start: {os.getloadavg()}", flush=True)
+        walls = simulate_scenes(args.simulate, args.before)
+        print(f"load average at end: {os.getloadavg()}", flush=True)
+        return walls
 
     from benchmarks.neighbours import _params, scene
     from swarm_jax import controller as C

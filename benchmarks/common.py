@@ -100,3 +100,36 @@ def inputs(n_robots: int, n_obstacles: int, batch: int, dtype: str = "float32", 
     params = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch,)),
                                     as_arrays(Params(), dt))
     return params, scn
+
+
+def time_rollout(model, sim, params, scn, repeats: int, hlo: Path | None = None,
+                 name: str = "rollout") -> dict:
+    """Compile and time ``make_rollout(model, sim)`` on ``(params, scn)`` (the project's
+    compiler options): compile seconds, each call's wall (after a warm-up call), the best per
+    step in ms, the overflow bits; with ``hlo`` the optimized program is written to
+    ``hlo/<name>.hlo.txt`` and its fusions counted."""
+    import re
+
+    import jax
+    import numpy as np
+
+    from swarm_jax.rollout import jit, make_rollout
+
+    fn = jit(make_rollout(model, sim))
+    t0 = time.perf_counter()
+    compiled = fn.lower(params, scn).compile()
+    rec = {"compile_s": time.perf_counter() - t0}
+    if hlo is not None:
+        text = compiled.as_text()
+        hlo.mkdir(parents=True, exist_ok=True)
+        (hlo / f"{name}.hlo.txt").write_text(text)
+        rec["fusions"] = len(re.findall(r"^\s*\S+ = \S+ fusion\(", text, re.M))
+    out = jax.block_until_ready(compiled(params, scn))  # warm-up
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(compiled(params, scn))
+        runs.append(time.perf_counter() - t0)
+    rec.update(runs_s=runs, best_s=min(runs), per_step_ms=1e3 * min(runs) / sim.n_steps,
+               overflow=np.asarray(out.overflow).tolist() if out.overflow is not None else None)
+    return rec

@@ -27,11 +27,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import re
 import time
 from pathlib import Path
 
-from benchmarks.common import configure_jax
+from benchmarks.common import configure_jax, time_rollout
 
 
 def gathered_outside(z, k, w, g, robots=None):
@@ -57,34 +56,6 @@ def gathered_outside(z, k, w, g, robots=None):
     total = jnp.where(w.rmask, z, 0.0) + near
     count = w.rmask.astype(dt) + count
     return total / jnp.maximum(count, 1.0)
-
-
-def time_rollout(model, sim, params, scn, repeats: int, hlo: Path | None, name: str) -> dict:
-    """Compile and time ``make_rollout(model, sim)`` on ``(params, scn)``."""
-    import jax
-    import numpy as np
-
-    from swarm_jax.rollout import jit, make_rollout
-
-    fn = jit(make_rollout(model, sim))
-    t0 = time.perf_counter()
-    compiled = fn.lower(params, scn).compile()
-    compile_s = time.perf_counter() - t0
-    rec = {"compile_s": compile_s}
-    if hlo is not None:
-        text = compiled.as_text()
-        hlo.mkdir(parents=True, exist_ok=True)
-        (hlo / f"{name}.hlo.txt").write_text(text)
-        rec["fusions"] = len(re.findall(r"^\s*\S+ = \S+ fusion\(", text, re.M))
-    out = jax.block_until_ready(compiled(params, scn))  # warm-up
-    runs = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(compiled(params, scn))
-        runs.append(time.perf_counter() - t0)
-    rec.update(runs_s=runs, per_step_ms=1e3 * min(runs) / sim.n_steps,
-               overflow=np.asarray(out.overflow).tolist() if out.overflow is not None else None)
-    return rec
 
 
 def simulate_scenes(steps: int, before: bool) -> dict:

@@ -21,12 +21,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
-from benchmarks.common import RESULTS, configure_jax, machine, write_json
+from benchmarks.common import RESULTS, configure_jax, machine, time_rollout, write_json
 
 
-def _unrolled_lists():
+def unrolled_lists():
     """The neighbour path with RK4's four stages unrolled (``dynamics.rk4``), each stage
     state flagged after the step: the formulation before :func:`swarm_jax.dynamics.rk4_looped`."""
     from swarm_jax import neighbours as N
@@ -49,29 +48,6 @@ def _unrolled_lists():
             return k_new, near
 
     return Unrolled
-
-
-def time_rollout(sim, params, scn, repeats: int) -> dict:
-    """Compile and time ``make_rollout(DEFAULT_MODEL, sim)`` on ``(params, scn)``."""
-    import jax
-    import numpy as np
-
-    from swarm_jax.params import DEFAULT_MODEL
-    from swarm_jax.rollout import jit, make_rollout
-
-    fn = jit(make_rollout(DEFAULT_MODEL, sim))
-    t0 = time.perf_counter()
-    compiled = fn.lower(params, scn).compile()
-    compile_s = time.perf_counter() - t0
-    out = jax.block_until_ready(compiled(params, scn))  # warm-up
-    runs = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(compiled(params, scn))
-        runs.append(time.perf_counter() - t0)
-    return {"compile_s": compile_s, "runs_s": runs, "best_s": min(runs),
-            "per_step_ms": 1e3 * min(runs) / sim.n_steps,
-            "overflow": np.asarray(out.overflow).tolist()}
 
 
 def count_rebuilds(sim, params, scn) -> list[int]:
@@ -116,7 +92,7 @@ def main(argv=None) -> dict:
     from benchmarks.neighbours import _params, scene
     from swarm_jax import neighbours as N
     from swarm_jax import paths
-    from swarm_jax.params import SimOptions
+    from swarm_jax.params import DEFAULT_MODEL, SimOptions
 
     print(f"load average at start: {os.getloadavg()}")
     params, scn = _params(args.batch), scene(n, m, args.batch)
@@ -131,9 +107,9 @@ def main(argv=None) -> dict:
         name = integrator if variant is None else f"{integrator} ({variant})"
         saved = paths.PATHS["cells"]
         if variant == "unrolled":
-            paths.PATHS["cells"] = _unrolled_lists()
+            paths.PATHS["cells"] = unrolled_lists()
         try:
-            rec = time_rollout(sim, params, scn, args.repeats)
+            rec = time_rollout(DEFAULT_MODEL, sim, params, scn, args.repeats)
         finally:
             paths.PATHS["cells"] = saved
         rec["rebuilds"] = count_rebuilds(sim, params, scn) if variant is None else None

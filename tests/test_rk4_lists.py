@@ -8,32 +8,19 @@ import numpy as np
 from jax import lax
 
 import swarm_jax as sj
+from benchmarks.rk4_lists import unrolled_lists
 from swarm_jax import neighbours as N
 from swarm_jax import paths
 from swarm_jax import scenarios as S
-from swarm_jax.controller import Kinematics, apply
+from swarm_jax.controller import Kinematics
 from swarm_jax.dynamics import SATURATIONS, rk4, rk4_looped
 from swarm_jax.params import DEFAULT_MODEL, Params, SimOptions, SimParams, as_arrays
 from swarm_jax.swarm import minor, world
 
-
-class UnrolledLists(paths.Lists):
-    """The neighbour path as it was before its RK4 stages became a loop: the four stages
-    traced one after the other (``dynamics.rk4``), each stage state flagged afterwards."""
-
-    def advance(self, k, i, t, near):
-        stages = []
-
-        def accel(kk, tt):
-            stages.append((kk, tt))
-            w = paths.world_at(self.w0, tt)
-            return apply(self.controller, kk, w, self.p, self.own, self.model,
-                         N.obstacle_slots(near, tt), N.robot_slots(near, kk, w))
-
-        k_new = self.integrate(accel, k, t, self.p.sim, self.sat)
-        for kk, tt in stages[1:]:
-            near = N.flag_stage(near, kk, self.w0, tt, self.skin)
-        return k_new, near
+#: The neighbour path as it was before its RK4 stages became a loop: the four stages traced one
+#: after the other (``dynamics.rk4``), each stage state flagged afterwards (the formulation
+#: ``benchmarks/rk4_lists.py --unrolled`` times).
+UnrolledLists = unrolled_lists()
 
 
 #: Six trees around a 2 x 2 lattice (pitch 20, centred on 0), all within r_beta of it.

@@ -1348,7 +1348,7 @@ def test_swarm_sim_on_a_full_disk_refuses_and_leaves_no_metrics(tmp_path, monkey
     _fail_writes(monkeypatch, "ENOSPC", after=100)
     # the run's metrics made up (what is written is under test, not the simulation)
     metrics = sj.Metrics(**{k: np.float32(0) for k in sj.METRIC_NAMES})
-    monkeypatch.setattr(sim, "simulate", lambda *_: (metrics, None))
+    monkeypatch.setattr(sim, "simulate", lambda *_, **__: (metrics, None))
     cfg = _compose("sim", "scenario=paper_wall", "sim.n_steps=20", "sim.record_every=0")
     with pytest.raises(OSError) as info:
         sim.run(cfg, tmp_path)  # what swarm-sim runs (its refusal: the line below, status 2)

@@ -69,6 +69,7 @@ def test_a_large_scene_gets_the_large_scene_figure_only(tmp_path):
 
     from swarm_jax import maps as MP
     from swarm_jax.cli.sim import write_figures
+    from swarm_jax.params import Params, replace_flat
     from swarm_jax.rollout import Trajectory
 
     scn = jax.tree_util.tree_map(np.asarray, MP.make_map(
@@ -77,7 +78,8 @@ def test_a_large_scene_gets_the_large_scene_figure_only(tmp_path):
     traj = Trajectory(t=steps[:, 0] * 10.0, px=scn.robot_x + 30.0 * steps,
                       py=np.broadcast_to(scn.robot_y, (5, 64)), vx=np.full((5, 64), 3.0),
                       vy=np.zeros((5, 64)))
-    params = {"gains.r_beta": 30.0, "gains.r_alpha": 20.2, "gains.r0": 20.0}
+    params = replace_flat(Params(), **{"gains.r_beta": 30.0, "gains.r_alpha": 20.2,
+                                       "gains.r0": 20.0})
     paths = write_figures(tmp_path, scn, traj, params, {"reached": 0.0}, "forest")
     assert paths == [tmp_path / "large_scene.png"]
     assert paths[0].stat().st_size > 10_000

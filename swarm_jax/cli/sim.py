@@ -43,16 +43,14 @@ def write_figures(out_dir: Path, scn, traj, params, metrics: dict, title: str,
     not done).
 
     ``scn``, ``traj``: one scenario and its trajectory (no batch axis); ``params``: the run's
-    :class:`~swarm_jax.params.Params` (``r_beta``, ``r_alpha``, ``r0`` are read; a mapping of
-    dotted names, as a stored run holds them, is read over the defaults); ``metrics``:
+    :class:`~swarm_jax.params.Params` (``r_beta``, ``r_alpha``, ``r0`` are read; a stored run's:
+    :func:`swarm_jax.store.run_params`); ``metrics``:
     ``{name: float}``; ``rotation``: the run's ``model.rotation`` (for the legend). Returns
     the paths written."""
     from swarm_jax import plots
     from swarm_jax.neighbours import mode
-    from swarm_jax.params import Params, SimOptions, replace_flat
+    from swarm_jax.params import SimOptions
 
-    if not isinstance(params, Params):
-        params = replace_flat(Params(), **params)
     g = params.gains
     r_beta, r_alpha, r0 = float(g.r_beta), float(g.r_alpha), float(g.r0)
     out_dir.mkdir(parents=True, exist_ok=True)

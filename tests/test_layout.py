@@ -48,7 +48,8 @@ def mid():
 def small():
     """4 robots among 12 obstacles, for the dense path: the layouts' properties do not depend
     on the size, and a dense program of 16 robots compiles about 8x longer than one of 4
-    (45 s against 5.6 s here)."""
+    (``python -m benchmarks.compile_time --sizes 4:12 16:24 --batching per_variant --steps
+    40``: 32 s against 4.2 s on the 2-core CPU)."""
     return _case(4, 12)
 
 

@@ -53,7 +53,7 @@ def test_notebook_runs_end_to_end(name, kernel_env, tmp_path, monkeypatch):
     # defaults only: the sensitivity notebook runs the ci_smoke study itself
     monkeypatch.delenv("SWARM_RESULTS", raising=False)
     # its autodiff sensitivity map over 20 s instead of 100 s (a scan of the same body, 5x
-    # shorter: the cell's call took 94 s instead of 134 s on the 2-core CPU at load 7-8)
+    # shorter: the notebook's slowest cell)
     monkeypatch.setenv("SWARM_SENSITIVITY_STEPS", "400")
     scratch = tmp_path / "tmp"  # the kernel's temporary directory: nothing may be left in it
     scratch.mkdir()

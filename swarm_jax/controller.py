@@ -14,12 +14,15 @@ The sums over pairs (over obstacles in eq. 11, over neighbours in eq. 21) are fo
 *other* entity (:func:`swarm_jax.pairwise.fold`): each term is an element-wise function of
 ``(n, *B)`` arrays, so a block of terms becomes one fused loop.
 
-Dense or near. By default a pair sum runs over every obstacle (every robot) of the scenario,
-O(N M + N^2). Every force is short-ranged (eqs. 12-14: ``r_beta``; eq. 22: ``r_alpha``), so the
-same terms can instead run over each robot's neighbour slots (:class:`Slots`, built by
-:mod:`swarm_jax.neighbours`): arrays ``(K, n, *B)`` whose slot ``k`` of robot ``i`` holds one
-candidate partner. The term functions are the same code in both cases: a slot slice is
-``(n, *B)`` where a dense slice is ``(*B)``, and broadcasting does the rest.
+Dense or near. A pair sum runs over a *pair source* (:class:`Slots`): the arrays of the
+partners and the fold over them. Every force is short-ranged (eqs. 12-14: ``r_beta``; eq. 22:
+``r_alpha``), so a source is either every obstacle (every robot) of the scenario, O(N M + N^2)
+(:func:`every_obstacle`, :func:`every_robot`: arrays ``(m, *B)``), or each robot's neighbour
+slots (built by :mod:`swarm_jax.neighbours`: arrays ``(K, n, *B)`` whose slot ``k`` of robot
+``i`` holds one candidate partner). The term functions are the same code for both: a slot slice
+is ``(n, *B)`` where a dense slice is ``(*B)``, and broadcasting does the rest. Which source a
+step uses is the pair path's choice (:mod:`swarm_jax.paths`: ``Lists`` passes the slots,
+``Dense`` passes none); a term given no source (``None``, the default) takes the dense one.
 """
 
 # (no postponed annotations here: the NamedTuples' field types must be real objects for
@@ -79,17 +82,31 @@ class World(NamedTuple):
 
 
 class Slots(NamedTuple):
-    """The partners of every robot in a pair sum, for the neighbour path.
+    """The partners of every robot in a pair sum: a pair source.
 
-    ``others``: the arrays the pair term reads, each ``(K, n, *B)`` (slot ``k`` of robot ``i``;
-    an empty slot is masked out, so that its term is an exact zero). ``fold(term, others)``
-    sums ``term`` over the slots: ``(n, *B)``. ``robot_sum``: the sum over robots of the
-    shared obstacle term (eq. 11).
+    ``others``: the arrays the pair term reads, each ``(K, n, *B)`` on the neighbour path
+    (slot ``k`` of robot ``i``; an empty slot is masked out, so that its term is an exact zero)
+    or ``(m, *B)`` for every partner of the scenario (``every``: :func:`every_obstacle`,
+    :func:`every_robot`). ``fold(term, others)`` sums ``term`` over the slots: ``(n, *B)``.
+    ``robot_sum``: the sum over robots of the shared obstacle term (eq. 11).
     """
 
     others: tuple
     fold: Callable = fold
     robot_sum: Callable = robot_sum
+    every: bool = False
+
+
+def every_obstacle(w: World) -> Slots:
+    """The dense source of the obstacle term: every obstacle of ``w`` (``ox, oy, ovx, ovy,
+    omask, c_or``, each ``(m, *B)``), folded in index order."""
+    return Slots((w.ox, w.oy, w.ovx, w.ovy, w.omask, w.c_or), every=True)
+
+
+def every_robot(k: Kinematics, w: World) -> Slots:
+    """The dense source of the link term: every robot (index ``j``, ``px, py, vx, vy`` and
+    mask, each ``(n, *B)``; ``j`` is ``(n,)``), folded in index order."""
+    return Slots((jnp.arange(k.p.shape[0]), k.px, k.py, k.vx, k.vy, w.rmask), every=True)
 
 
 def target_term(k: Kinematics, w: World, g: Gains):
@@ -103,17 +120,15 @@ def obstacle_term(k: Kinematics, w: World, g: Gains, field_t, opts: ModelOptions
                   slots: Slots | None = None, robots: Slots | None = None) -> jax.Array:
     """``f_i^o`` of eq. (11): repulsion (14) + rotation (15)-(20) + damping, shared by the swarm.
 
-    Returns the term for every robot, complex ``(n, *B)``. ``slots``: each robot's candidate
-    obstacles (``ox, oy`` at time t, ``ovx, ovy, omask, c_or``, each ``(K, n, *B)``) instead of
-    every obstacle of ``w``. ``robots``: each robot's candidate neighbours (the link term's
-    slots), read by the ``neighbourhood`` reading only; ``None``: every robot.
+    Returns the term for every robot, complex ``(n, *B)``. ``slots``: the obstacles' source,
+    each robot's candidate obstacles (``ox, oy`` at time t, ``ovx, ovy, omask, c_or``, each
+    ``(K, n, *B)``); ``None``: every obstacle of ``w`` (:func:`every_obstacle`). ``robots``:
+    each robot's candidate neighbours (the link term's source), read by the ``neighbourhood``
+    reading only; ``None``: every robot.
     """
     ftx, fty = field_t
-    if slots is None:
-        sum_over, sum_robots = fold, robot_sum
-        obstacles = (w.ox, w.oy, w.ovx, w.ovy, w.omask, w.c_or)
-    else:
-        sum_over, sum_robots, obstacles = slots.fold, slots.robot_sum, slots.others
+    slots = every_obstacle(w) if slots is None else slots
+    sum_over, sum_robots, obstacles = slots.fold, slots.robot_sum, slots.others
 
     def sensed_repulsion(ox, oy, omask):
         d, inv, nx, ny = F.unit(k.px - ox, k.py - oy)
@@ -187,13 +202,15 @@ def neighbourhood_mean(z: jax.Array, k: Kinematics, w: World, g: Gains,
 
     ``robots``: the link term's neighbour slots (``j`` (-1 empty), ``px, py, vx, vy, mask`` of
     the partner, each ``(K, n, *B)``; they hold every robot within ``r_alpha``, itself
-    excluded): robot ``i`` first, then its slots in their order. ``None``: a masked sum over
-    every robot ``j`` in index order (an ``(n, n)`` sum as an ordered fold over the robots,
-    :func:`swarm_jax.pairwise.over_robots`, whose operands are written once, so that the
-    per-robot field is not recomputed for every ``j``).
+    excluded): robot ``i`` first, then its slots in their order. ``None`` (or
+    :func:`every_robot`): a masked sum over every robot ``j`` in index order (an ``(n, n)``
+    sum as an ordered fold over the robots, :func:`swarm_jax.pairwise.over_robots`, whose
+    operands are written once, so that the per-robot field is not recomputed for every
+    ``j``). The two sources take two algorithms, not one fold: the dense sum reads ``z`` in
+    place, the slots gather it in a loop (below), and they add robot ``i`` in another order.
     """
     dt = k.px.dtype
-    if robots is None:
+    if robots is None or robots.every:
         n = k.p.shape[0]
         me = jnp.arange(n).reshape((n,) + (1,) * (k.p.ndim - 1))
 
@@ -228,8 +245,9 @@ def neighbourhood_mean(z: jax.Array, k: Kinematics, w: World, g: Gains,
 
 def link_term(k: Kinematics, w: World, g: Gains, kd, slots: Slots | None = None) -> jax.Array:
     """``f_i^j`` of eq. (21): link forces (24) and damping over the neighbours, complex
-    ``(n, *B)``. ``slots``: each robot's candidate neighbours (index ``j``, ``px, py, vx, vy``
-    and mask of robot ``j``, each ``(K, n, *B)``) instead of every robot."""
+    ``(n, *B)``. ``slots``: the neighbours' source, each robot's candidate neighbours (index
+    ``j``, ``px, py, vx, vy`` and mask of robot ``j``, each ``(K, n, *B)``); ``None``: every
+    robot (:func:`every_robot`)."""
     n = k.p.shape[0]
     me = jnp.arange(n).reshape((n,) + (1,) * (k.p.ndim - 1))
 
@@ -240,17 +258,17 @@ def link_term(k: Kinematics, w: World, g: Gains, kd, slots: Slots | None = None)
         damp = jnp.where(c, g.k_jv, 0.0)
         return lax.complex(mag * nx - damp * (k.vx - vxj), mag * ny - damp * (k.vy - vyj))
 
-    if slots is not None:
-        return slots.fold(link, slots.others)
-    return fold(link, (jnp.arange(n), k.px, k.py, k.vx, k.vy, w.rmask))
+    slots = every_robot(k, w) if slots is None else slots
+    return slots.fold(link, slots.others)
 
 
 def control_input(k: Kinematics, w: World, g: Gains, opts: ModelOptions,
                   obstacles: Slots | None = None, robots: Slots | None = None) -> jax.Array:
     """``u_i`` of eq. (8) for every robot, complex ``(n, *B)`` (0 for padded robots).
 
-    ``obstacles``, ``robots``: neighbour slots for the obstacle and the link term (the neighbour
-    path, :mod:`swarm_jax.neighbours`); ``None``: the dense sums over the whole scenario."""
+    ``obstacles``, ``robots``: the sources of the obstacle and the link term (:class:`Slots`;
+    the neighbour path's, :mod:`swarm_jax.neighbours`); ``None``: every obstacle and every
+    robot of the scenario (:func:`every_obstacle`, :func:`every_robot`)."""
     (tx, ty), field_t = target_term(k, w, g)
     fo = obstacle_term(k, w, g, field_t, opts, obstacles, robots)
     fl = link_term(k, w, g, F.link_kd(g, opts), robots)

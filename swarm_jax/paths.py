@@ -64,7 +64,9 @@ def advance(model: ModelOptions, integrator: Integrator = "semi_implicit_euler",
 
 class Dense:
     """Every pair of the scenario: the sums over every obstacle and every robot. Carries
-    nothing (``near`` is ``None`` throughout).
+    nothing (``near`` is ``None`` throughout), and hands the control law no pair sources,
+    which it reads as every obstacle and every robot
+    (:func:`swarm_jax.controller.every_obstacle`, :func:`~swarm_jax.controller.every_robot`).
 
     ``model``, ``sim`` (its integrator, saturation and ``metric_every``), ``p`` (leaves
     scalars or ``(*B)``), ``w0`` (the world at ``t = 0``), ``controller`` and its ``own``

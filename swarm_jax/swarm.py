@@ -8,8 +8,11 @@
 ``step`` is pure: ``jax.jit``, ``jax.vmap`` (over a batch of swarms) and ``jax.grad`` apply to
 it, and the rollout (:mod:`swarm_jax.rollout`) scans the same function. Static options (the
 reading of the paper, the integrator, the control law) are closed over by :func:`make_step`;
-``sj.step`` is the step of the default reading with semi-implicit Euler. As one pair, with one
-argument order (params, then the scenario), from one factory:
+``sj.step`` is the step of the default reading with semi-implicit Euler. ``init`` and ``step``
+are born together, as jax-md's ``(init_fn, apply_fn)``: one factory makes both from the same
+options, with one argument order (params, then the scenario), and both build the pair path
+with one function, so a state from the pair's ``init`` fits its ``step``
+(:func:`make_step` and :func:`init` are the halves of that pair):
 
     init, step = sj.make_swarm(model, sim, controller)   # controller default: the paper's law
     state = init(params, scenario)
@@ -98,8 +101,8 @@ class State(NamedTuple):
 
 def init(scn: Scenario, params: Params | None = None, sim: SimOptions | None = None) -> State:
     """The swarm at ``t = 0``: at the scenario's start positions, at rest (``State`` leaves
-    ``(*B, n)`` as the scenario's). :func:`make_swarm` gives it as ``init(params, scn)``, in
-    the step's argument order. With ``sim`` on the
+    ``(*B, n)`` as the scenario's). The ``init`` of :func:`make_swarm`'s pair for ``sim``, in
+    the argument order of before (the pair's is ``init(params, scn)``). With ``sim`` on the
     neighbour path (:func:`near_path`), also the lists at ``t = 0`` for ``params``
     (default ``Params()``), sized by ``sim.capacities``."""
     check_type("scenario", scn, Scenario)
@@ -107,14 +110,7 @@ def init(scn: Scenario, params: Params | None = None, sim: SimOptions | None = N
         check_type("params", params, Params)
     if sim is not None:
         check_type("sim", sim, SimOptions)
-    p = lax.complex(scn.robot_x, scn.robot_y)
-    state = State(p, jnp.zeros_like(p), jnp.zeros((), jnp.int32))
-    if not near_path(sim, scn):
-        return state
-    params = as_arrays(Params() if params is None else params, scn.robot_x.dtype)
-    k0 = Kinematics(minor(p), minor(state.v))
-    return state._replace(near=N.init(k0, world(scn), params, sim.capacities,
-                                      sim.neighbour_skin))
+    return make_swarm(sim=sim)[0](params, scn)
 
 
 def near_path(sim: SimOptions | None, scn: Scenario) -> bool:
@@ -151,19 +147,27 @@ def world(scn: Scenario) -> World:
     )
 
 
-def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None = None,
-              sim: SimOptions | None = None, controller: Controller = PAPER) -> Callable:
-    """Factory of ``step(state, params, scn, own=None) -> State`` for a reading, an
-    integrator and a control law.
+def make_swarm(model: ModelOptions = DEFAULT_MODEL, sim: SimOptions | None = None,
+               controller: Controller = PAPER,
+               integrator: Integrator | None = None) -> tuple[Callable, Callable]:
+    """``(init, step)``, born together from one set of options (jax-md's ``(init_fn,
+    apply_fn)``): a reading, the static simulation options (integrator, neighbour path) and a
+    control law.
 
-    ``state`` and ``scn`` batch-major (one swarm: ``(n,)`` leaves); ``params`` leaves scalars
-    or of the batch shape. Pure: jit, vmap and grad apply. ``integrator``: default
-    ``sim.integrator``, else semi-implicit Euler. ``sim``: its ``neighbours`` choose the path
-    (:func:`near_path`; ``None``: dense), its ``capacities`` and ``neighbour_skin`` size the
-    lists; the state must then come from ``init(scn, params, sim)``. ``controller``
-    (:class:`swarm_jax.controller.Controller`, default the paper's law) and ``own``, its own
-    params pytree, decide the control input. :func:`make_swarm` gives ``init`` and ``step``
-    as one pair.
+    * ``init(params, scn) -> State``: the swarm at ``t = 0`` (leaves ``(*B, n)``), with what
+      the step's pair path carries (on the neighbour path, the lists; ``params`` ``None``:
+      ``Params()``);
+    * ``step(state, params, scn, own=None) -> State``: one step of eq. (1) under
+      ``controller`` (default the paper's law; ``own``: its own params pytree).
+
+    Both pure (jit, vmap and grad apply); ``scn`` batch-major, ``params`` leaves scalars or
+    ``(*B)``. Both build their pair path (:mod:`swarm_jax.paths`) with one function from the
+    same options, so a state from this ``init`` always fits this ``step``; the step still
+    refuses a state made for another path or other capacities (from :func:`init` with another
+    ``sim``, or another pair), which can reach it. ``integrator``: default ``sim.integrator``,
+    else semi-implicit Euler. On the neighbour path, size ``sim`` first with
+    ``swarm_jax.neighbours.resolve(sim, scn, params)``. :func:`make_step` and :func:`init`
+    are this pair's halves.
     """
     check_type("model", model, ModelOptions)
     if sim is not None:
@@ -178,6 +182,23 @@ def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None
     opts = (SimOptions(integrator=integrator, neighbours="dense") if sim is None
             else dataclasses.replace(sim, integrator=integrator))
 
+    def pair_path(params: Params, scn: Scenario, own=None) -> Dense | Lists:
+        """The pair path of ``scn``, chosen by its shapes (:func:`near_path`): the one
+        choice ``init`` and ``step`` share."""
+        path = Lists if near_path(sim, scn) else Dense
+        return path(model, opts, params, world(scn), controller, own)
+
+    def init(params: Params | None, scn: Scenario) -> State:
+        """The swarm at ``t = 0``: ``State`` with leaves ``(*B, n)``."""
+        check_type("scenario", scn, Scenario)
+        if params is not None:
+            check_type("params", params, Params)
+        p = lax.complex(scn.robot_x, scn.robot_y)
+        state = State(p, jnp.zeros_like(p), jnp.zeros((), jnp.int32))
+        params = as_arrays(Params() if params is None else params, scn.robot_x.dtype)
+        k0 = Kinematics(minor(p), minor(state.v))
+        return state._replace(near=pair_path(params, scn).init(k0))  # dense: None
+
     def step(state: State, params: Params, scn: Scenario, own=None) -> State:
         """One step of eq. (1): ``state`` (leaves ``(*B, n)``, batch-major) -> the next
         ``State``; ``params`` leaves scalars or ``(*B)``; ``own``: the controller's params."""
@@ -188,21 +209,21 @@ def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None
             validate_params(params, dtype=scn.robot_x.dtype)  # concrete: c1 < c2 and the rest
         params = as_arrays(params, scn.robot_x.dtype)
         k = Kinematics(minor(state.p), minor(state.v))
-        lists = near_path(sim, scn)
-        if lists:
-            _check_near(state, sim)
         # the pair path the rollout's scan runs too (swarm_jax.paths), chosen by the shapes
-        path = (Lists if lists else Dense)(model, opts, params, world(scn), controller, own)
+        path = pair_path(params, scn, own)
+        if isinstance(path, Lists):
+            _check_near(state, sim)
         t = state.i.astype(k.p.real.dtype) * params.sim.dt  # dense: unused, dropped by jit
         near = path.refresh(state.near, k, t)
         k, near = path.advance(k, state.i, t, near)
         return State(major(k.p), major(k.v), state.i + 1, near)
 
-    return step
+    return init, step
 
 
 def _check_near(state: State, sim: SimOptions) -> None:
-    """Refuse a state whose lists are missing or sized for other capacities than ``sim``'s."""
+    """Refuse a state whose lists are missing or sized for other capacities than ``sim``'s
+    (one not made by the ``init`` of this step's pair)."""
     if state.near is None:
         raise ValueError("the state has no neighbour lists (state.near is None) but "
                          "sim.neighbours takes the neighbour path: make it with "
@@ -214,26 +235,20 @@ def _check_near(state: State, sim: SimOptions) -> None:
                          f"{sim.capacities.robot_slots}): init the state with this sim")
 
 
-def make_swarm(model: ModelOptions = DEFAULT_MODEL, sim: SimOptions | None = None,
-               controller: Controller = PAPER) -> tuple[Callable, Callable]:
-    """``(init, step)``, one pair with one argument order, for a reading, the static
-    simulation options (integrator, neighbour path) and a control law:
+def make_step(model: ModelOptions = DEFAULT_MODEL, integrator: Integrator | None = None,
+              sim: SimOptions | None = None, controller: Controller = PAPER) -> Callable:
+    """Factory of ``step(state, params, scn, own=None) -> State`` for a reading, an
+    integrator and a control law: the ``step`` of :func:`make_swarm`'s pair.
 
-    * ``init(params, scn) -> State``: the swarm at ``t = 0`` (leaves ``(*B, n)``);
-    * ``step(state, params, scn, own=None) -> State``: one step of eq. (1) under
-      ``controller`` (default the paper's law; ``own``: its own params pytree).
-
-    Both pure (jit, vmap and grad apply); ``scn`` batch-major, ``params`` leaves scalars or
-    ``(*B)``. On the neighbour path, size ``sim`` first with
-    ``swarm_jax.neighbours.resolve(sim, scn, params)``.
+    ``state`` and ``scn`` batch-major (one swarm: ``(n,)`` leaves); ``params`` leaves scalars
+    or of the batch shape. Pure: jit, vmap and grad apply. ``integrator``: default
+    ``sim.integrator``, else semi-implicit Euler. ``sim``: its ``neighbours`` choose the path
+    (:func:`near_path`; ``None``: dense), its ``capacities`` and ``neighbour_skin`` size the
+    lists; the state must then come from ``init(scn, params, sim)``. ``controller``
+    (:class:`swarm_jax.controller.Controller`, default the paper's law) and ``own``, its own
+    params pytree, decide the control input.
     """
-    step_fn = make_step(model, sim=sim, controller=controller)
-
-    def init_fn(params: Params, scn: Scenario) -> State:
-        """The swarm at ``t = 0``: ``State`` with leaves ``(*B, n)``."""
-        return init(scn, params, sim)
-
-    return init_fn, step_fn
+    return make_swarm(model, sim, controller, integrator)[1]
 
 
 #: ``step(state, params, scn, own=None) -> State``: one step of eq. (1) of the default reading

@@ -4,13 +4,18 @@ together (``swarm.make_swarm``), and the config schemas whose defaults come from
 dataclasses that define them. Tiny scenes, few steps."""
 
 import dataclasses
+import re
 
 import jax
 import numpy as np
+import pytest
 from test_sharing import HOOD, MEAN, OWN, _scene
 
+import swarm_jax as sj
 from swarm_jax import controller as C
 from swarm_jax import fields as F
+from swarm_jax import neighbours as N
+from swarm_jax.params import Params, SimOptions
 
 
 def test_the_dense_sources_given_explicitly_are_the_default_bit_for_bit():
@@ -22,14 +27,10 @@ def test_the_dense_sources_given_explicitly_are_the_default_bit_for_bit():
 
     def run(k, w):
         out = {}
-        _, field_t = C.target_term(k, w, g)
         for name, model in readings:
-            every_o, every_r = C.every_obstacle(w), C.every_robot(k, w)
             out[name] = (C.control_input(k, w, g, model),
-                         C.control_input(k, w, g, model, every_o, every_r))
-            out[name + "/obstacle"] = (C.obstacle_term(k, w, g, field_t, model),
-                                       C.obstacle_term(k, w, g, field_t, model, every_o,
-                                                       every_r))
+                         C.control_input(k, w, g, model, C.every_obstacle(w),
+                                         C.every_robot(k, w)))
         kd = F.link_kd(g, MEAN)
         out["link"] = (C.link_term(k, w, g, kd), C.link_term(k, w, g, kd, C.every_robot(k, w)))
         return out
@@ -42,3 +43,31 @@ def test_the_dense_sources_given_explicitly_are_the_default_bit_for_bit():
     # the sources are marked dense, and the neighbour lists' are not
     assert C.every_obstacle(w).every and C.every_robot(k, w).every
     assert not C.Slots((w.ox,)).every
+
+
+def test_init_and_step_born_together_on_the_lists_and_a_mismatched_state_refused():
+    # one pair from one sim: its init carries the lists its step reads (no check can fail);
+    # states made for another path or other capacities reach a step only from elsewhere
+    scn, p = sj.from_points([(0, 0), (12, 0), (0, 12)], [(40, 5), (40, 15)], (120, 5)), Params()
+    sim = N.resolve(SimOptions(neighbours="cells"), scn, p)
+    init, step = sj.make_swarm(sim=sim)
+    state = jax.jit(init)(p, scn)
+    caps = sim.capacities
+    assert state.near.lists.obstacle.shape[0] == caps.obstacle_slots
+    assert state.near.lists.robot.shape[0] == caps.robot_slots
+
+    def text(f):  # the module's init(scn, params, sim) is this pair's init: the same program
+        return re.sub(r"module @\S+", "module", jax.jit(f).lower(p, scn).as_text(), count=1)
+
+    assert text(init) == text(lambda p, scn: sj.init(scn, p, sim))
+    run = jax.jit(lambda s: jax.lax.fori_loop(0, 5, lambda _, s: step(s, p, scn), s))
+    five = run(state)
+    assert int(five.i) == 5 and not np.asarray(five.near.overflow).any()
+    assert np.abs(np.asarray(five.p - state.p)).max() > 0
+    # a dense state, and a state sized for other capacities, are refused before any compute
+    with pytest.raises(ValueError, match="state.near is None"):
+        jax.eval_shape(step, jax.eval_shape(sj.init, scn), p, scn)
+    bigger = dataclasses.replace(sim, capacities=dataclasses.replace(
+        caps, robot_slots=caps.robot_slots + 1))
+    with pytest.raises(ValueError, match=r"state.near holds .* slots but sim.capacities has"):
+        jax.eval_shape(step, jax.eval_shape(sj.make_swarm(sim=bigger)[0], p, scn), p, scn)

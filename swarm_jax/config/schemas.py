@@ -12,6 +12,7 @@ from omegaconf import MISSING
 
 from swarm_jax import maps as MP
 from swarm_jax import scenarios as S
+from swarm_jax import space as SP
 from swarm_jax.params import (
     DEFAULT_MODEL,
     Gains,
@@ -26,23 +27,32 @@ from swarm_jax.params import (
 #: options are built, with the key named), pairs become lists, an optional pair is untyped.
 _KINDS = {"bool": bool, "int": int, "float": float, "str": str,
           "tuple[float, float]": list[float], "tuple[int, int]": list[int],
-          "tuple[float, float] | None": Any}
+          "tuple[float, float] | None": Any, "float | None": float | None,
+          "int | None": int | None, "str | None": str | None,
+          "tuple[float, ...] | None": list[float] | None, "tuple[str, ...]": list[str]}
 
 
-def mirror(source, defaults=None, skip=()) -> list[tuple]:
+def mirror(source, defaults=None, skip=(), config=None) -> list[tuple]:
     """The config fields ``(name, type, field)`` of the dataclass ``source``, in its order,
     less ``skip``, with the values of ``defaults`` (an instance; default: ``source``'s own
-    defaults): each default written once, where the simulator defines it."""
+    defaults): each default written once, where the simulator defines it. A field without a
+    default is required (``MISSING``); ``config``: ``{name: (type, field)}`` for a field the
+    config holds in another form (a nested schema)."""
     out = []
     for f in dataclasses.fields(source):
         if f.name in skip:
+            continue
+        if config and f.name in config:
+            out.append((f.name, *config[f.name]))
             continue
         if defaults is not None:
             v = getattr(defaults, f.name)
         elif f.default is not dataclasses.MISSING:
             v = f.default
-        else:
+        elif f.default_factory is not dataclasses.MISSING:
             v = f.default_factory()
+        else:
+            v = MISSING
         kind = _KINDS.get(str(f.type), str)
         if isinstance(v, tuple | list):
             out.append((f.name, kind, field(default_factory=lambda v=tuple(v): list(v))))
@@ -165,29 +175,22 @@ class SimAppConfig:
     snapshots: int = 5
 
 
-@dataclass
-class AxisConfig:
-    name: str = MISSING  # dotted parameter name, e.g. gains.c1
-    low: float | None = None
-    high: float | None = None
-    num: int | None = None  # grid sampler: points along the axis
-    log: bool = False
-    values: list[float] | None = None  # grid sampler: explicit values instead
-    # another axis' name: this axis samples an offset and the parameter runs at that axis'
-    # value plus it (e.g. gains.c2 = gains.c1 + delta keeps c1 < c2 for every point)
-    offset_of: str | None = None
+#: One axis of a study's space: the fields of :class:`swarm_jax.space.Axis` (``name`` a dotted
+#: parameter name such as ``gains.c1``; ``num`` and ``values`` for the grid sampler; an
+#: ``offset_of`` axis samples an offset from that axis, e.g. ``gains.c2 = gains.c1 + delta``
+#: keeps ``c1 < c2`` for every point).
+AxisConfig = merged("AxisConfig", "One swept parameter (:class:`swarm_jax.space.Axis`).",
+                    mirror(SP.Axis))
 
-
-@dataclass
-class SpaceConfig:
-    sampler: str = "grid"  # grid | uniform | sobol | lhs | saltelli | morris
-    # sample count for the random samplers; saltelli: base samples (n (D + 2) points);
-    # morris: trajectories (n (D + 1) points)
-    n: int = 0
-    seed: int = 0
-    axes: list[AxisConfig] = field(default_factory=list)
-    constraints: list[str] = field(default_factory=list)  # e.g. "gains.r_alpha > gains.r0"
-    levels: int = 4  # morris: grid levels per axis
+#: A study's space: the fields of :class:`swarm_jax.space.Space` (``sampler`` one of
+#: :data:`swarm_jax.space.SAMPLERS`; ``n`` the sample count of the random samplers, the base
+#: samples of ``saltelli``, the trajectories of ``morris``; ``levels`` the grid levels of
+#: ``morris``; ``constraints`` such as ``"gains.r_alpha > gains.r0"``), its axes
+#: :class:`AxisConfig` (none by default).
+SpaceConfig = merged("SpaceConfig", "A sampler over axes, with constraints "
+                     "(:class:`swarm_jax.space.Space`).",
+                     mirror(SP.Space, config={"axes": (list[AxisConfig],
+                                                       field(default_factory=list))}))
 
 
 @dataclass

@@ -9,13 +9,18 @@ import re
 import jax
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 from test_sharing import HOOD, MEAN, OWN, _scene
 
 import swarm_jax as sj
+from swarm_jax import config as CF
 from swarm_jax import controller as C
 from swarm_jax import fields as F
 from swarm_jax import neighbours as N
-from swarm_jax.params import Params, SimOptions
+from swarm_jax.config import ConfigError
+from swarm_jax.config.sweeps import _reading, space_of
+from swarm_jax.params import DEFAULT_MODEL, Limits, Params, SimOptions, SimParams
+from swarm_jax.space import Axis, Space
 
 
 def test_the_dense_sources_given_explicitly_are_the_default_bit_for_bit():
@@ -71,3 +76,30 @@ def test_init_and_step_born_together_on_the_lists_and_a_mismatched_state_refused
         caps, robot_slots=caps.robot_slots + 1))
     with pytest.raises(ValueError, match=r"state.near holds .* slots but sim.capacities has"):
         jax.eval_shape(step, jax.eval_shape(sj.make_swarm(sim=bigger)[0], p, scn), p, scn)
+
+
+def test_the_space_schemas_take_their_defaults_from_axis_and_space():
+    # a composed axis that sets only its name and values is the Axis of those, every other
+    # field the dataclass's default, and the space the Space of it
+    node = OmegaConf.merge(OmegaConf.structured(CF.SpaceConfig),
+                           {"axes": [{"name": "gains.c1", "values": [0.5, 1.0]}]})
+    space = space_of(OmegaConf.to_container(node))
+    assert space == Space(axes=(Axis(name="gains.c1", values=(0.5, 1.0)),))
+    assert [f.name for f in dataclasses.fields(CF.AxisConfig)] == [
+        f.name for f in dataclasses.fields(Axis)]
+    assert [f.name for f in dataclasses.fields(CF.SpaceConfig)] == [
+        f.name for f in dataclasses.fields(Space)]
+    with pytest.raises(Exception, match="could not be converted to Integer"):  # still typed
+        OmegaConf.merge(OmegaConf.structured(CF.SpaceConfig),
+                        {"axes": [{"name": "gains.c1", "num": "many"}]})
+
+
+def test_a_readings_sim_keys_are_the_limits_fields():
+    names = [f.name for f in dataclasses.fields(Limits)]
+    assert set(names) <= {f.name for f in dataclasses.fields(SimParams)}
+    base = dataclasses.asdict(DEFAULT_MODEL)
+    r = {"name": "a", "overrides": {}, "gains": {}, "limits": None,
+         "sim": {k: 1.5 for k in names}}
+    assert _reading(0, r, base).params == tuple(sorted((f"sim.{k}", 1.5) for k in names))
+    with pytest.raises(ConfigError, match=r"a reading may set \['v_max', 'u_max'\], not \['dt'\]"):
+        _reading(0, {**r, "sim": {"dt": 0.1}}, base)

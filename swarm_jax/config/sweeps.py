@@ -26,6 +26,7 @@ from swarm_jax.params import (
     LIMITS,
     PARAM_NAMES,
     Gains,
+    Limits,
     ModelOptions,
     SimOptions,
     dtype_violations,
@@ -60,7 +61,9 @@ def execution(cfg):
                      progress=e["progress"])
 
 
-_SIM_OVERRIDES = ("v_max", "u_max")  # sim parameters a reading may set (the limits)
+#: The sim parameters a reading may set: the limits, the fields of
+#: :class:`swarm_jax.params.Limits` (what a reading's ``limits`` preset sets too).
+_SIM_OVERRIDES = tuple(f.name for f in dataclasses.fields(Limits))
 
 
 def _reading_list(s, base_model: dict) -> list[dict]:

@@ -87,8 +87,8 @@ def test_the_space_schemas_take_their_defaults_from_axis_and_space():
     assert space == Space(axes=(Axis(name="gains.c1", values=(0.5, 1.0)),))
     assert [f.name for f in dataclasses.fields(CF.AxisConfig)] == [
         f.name for f in dataclasses.fields(Axis)]
-    assert [f.name for f in dataclasses.fields(CF.SpaceConfig)] == [
-        f.name for f in dataclasses.fields(Space)]
+    assert sorted(f.name for f in dataclasses.fields(CF.SpaceConfig)) == sorted(
+        f.name for f in dataclasses.fields(Space))
     with pytest.raises(Exception, match="could not be converted to Integer"):  # still typed
         OmegaConf.merge(OmegaConf.structured(CF.SpaceConfig),
                         {"axes": [{"name": "gains.c1", "num": "many"}]})

@@ -187,10 +187,14 @@ AxisConfig = merged("AxisConfig", "One swept parameter (:class:`swarm_jax.space.
 #: samples of ``saltelli``, the trajectories of ``morris``; ``levels`` the grid levels of
 #: ``morris``; ``constraints`` such as ``"gains.r_alpha > gains.r0"``), its axes
 #: :class:`AxisConfig` (none by default).
+_space = mirror(SP.Space, config={"axes": (list[AxisConfig], field(default_factory=list))})
+# the keys in the order the config has always had (and swarm-sweep --help shows): the sampler
+# and its counts first, then the axes (Space takes them first, as its one required field)
+_axes = next(f for f in _space if f[0] == "axes")
+_space.remove(_axes)
+_space.insert(next(i for i, f in enumerate(_space) if f[0] == "seed") + 1, _axes)
 SpaceConfig = merged("SpaceConfig", "A sampler over axes, with constraints "
-                     "(:class:`swarm_jax.space.Space`).",
-                     mirror(SP.Space, config={"axes": (list[AxisConfig],
-                                                       field(default_factory=list))}))
+                     "(:class:`swarm_jax.space.Space`).", _space)
 
 
 @dataclass

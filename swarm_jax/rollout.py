@@ -173,7 +173,7 @@ class _Scan(NamedTuple):
 
 
 #: The host functions the rollout's progress callback reports to, innermost last
-#: (:func:`_reporting`); the program only carries the callback when asked for it.
+#: (:func:`reporting`); the program only carries the callback when asked for it.
 _PROGRESS: list[Callable[[int], None]] = []
 
 
@@ -185,9 +185,9 @@ def _tick(steps, ok) -> None:
 
 
 @contextlib.contextmanager
-def _reporting(fn: Callable[[int], None] | None):
-    """``with _reporting(fn):`` the progress of the rollouts run inside goes to ``fn(steps)``
-    (``None``: nowhere)."""
+def reporting(fn: Callable[[int], None] | None):
+    """``with reporting(fn):`` the progress of the rollouts run inside (programs made with
+    ``make_rollout(..., progress=True)``) goes to ``fn(steps)`` (``None``: nowhere)."""
     if fn is None:
         yield
         return
@@ -252,7 +252,7 @@ def _scan(model: ModelOptions, sim: SimOptions, controller: Controller, p: Param
           scn: Scenario, own, progress: bool = False) -> Rollout:
     """The rollout on scenario leaves ``(*B, n)`` and params leaves ``(*B)``, any ``B``: the
     state moved robots-first, ``n_steps / metric_every`` blocks scanned, the metrics
-    finalised. ``progress``: report the steps done after every block (:func:`_reporting`)."""
+    finalised. ``progress``: report the steps done after every block (:func:`reporting`)."""
     dtype = scn.robot_x.dtype
     # positions and velocities packed as complex numbers: one output array per planar
     # vector, so that XLA:CPU computes each field once (swarm_jax.controller)
@@ -586,7 +586,7 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     elif sim.neighbours == "auto":
         sim = dataclasses.replace(sim, neighbours="dense")
     if sim.neighbours == "dense":
-        with _reporting(progress):
+        with reporting(progress):
             out = _run(params, scn, own, model, sim, batching, controller, top, ask)
             if ask:  # the callbacks come while it runs: wait for it in here
                 jax.block_until_ready(out)
@@ -597,7 +597,7 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
                          "inputs; call simulate outside the transformation, or use "
                          "make_rollout (its Rollout.overflow)")
     N.check_params(params)
-    with _reporting(progress):
+    with reporting(progress):
         out = _run(params, scn, own, model, sim, batching, controller, progress=ask)
         if ask:
             jax.block_until_ready(out)

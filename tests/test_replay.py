@@ -56,6 +56,49 @@ def test_replayed_variants_equal_their_rows_bit_for_bit(study_dir, tmp_path):
     assert cfg.scenario.index == row["scenario.index"] and cfg.gains.c1 == row["gains.c1"]
 
 
+def test_a_replay_with_progress_reports_and_keeps_the_rows_bits(study_dir, tmp_path,
+                                                                 monkeypatch):
+    """With a bar (swarm-replay on a terminal) the program reports after every block, and the
+    replayed metrics are still the rows' bits."""
+    from swarm_jax.cli import terminal
+
+    heard = []
+
+    class Bar:  # the bar's interface, recording what the program reports
+        def __init__(self, n_steps, dt, desc, runs=1):
+            heard.append(("bar", n_steps, desc, runs))
+
+        def __call__(self, steps):
+            heard.append(steps)
+
+        def close(self):
+            heard.append("closed")
+
+    monkeypatch.setattr(terminal, "SimulatedTime", Bar)
+    manifest, df = RP.load_table(study_dir)
+    rows = RP.select(df, manifest, [2, 5], None, None)
+    done = RP.replay_variants(study_dir, manifest, RP.rebuild_study(manifest), rows, tmp_path,
+                              figures=False, progress=True)
+    assert all(not r["differs"] for r in done)
+    assert heard[0] == ("bar", 300, "reading " + done[0]["reading"], 1)  # the lanes: one run
+    assert heard[1:] == [*range(10, 301, 10), "closed"]
+
+
+def test_the_bar_counts_runs_reported_one_after_another():
+    """A bar over variants run one at a time: a count below the last is the next run's."""
+    from swarm_jax.cli.terminal import SimulatedTime
+
+    bar = SimulatedTime(100, 0.5, runs=2)
+    try:
+        seen = []
+        for steps in (50, 100, 50, 100):
+            bar(steps)
+            seen.append(bar.bar.n)
+        assert seen == [25.0, 50.0, 75.0, 100.0] and bar.bar.total == 100.0
+    finally:
+        bar.close()
+
+
 def test_cli_replays_a_query_and_writes_figures(study_dir, tmp_path, capsys):
     rc = RP.main([str(study_dir), "--where", "escaped == 0 and gains.c2 > 2 and "
                   "`scenario.index` == 2", "--out", str(tmp_path)])

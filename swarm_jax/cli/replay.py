@@ -216,15 +216,17 @@ def _same_bits(a, b) -> bool:
 
 
 @functools.lru_cache(maxsize=4)
-def _replay_program(model, sim, swept: tuple[str, ...]):
+def _replay_program(model, sim, swept: tuple[str, ...], progress: bool = False):
     """The sweep's chunk function (:func:`swarm_jax.sweep.make_chunk_fn`) with the trajectory
-    kept: parameters gathered inside the program, the batch padded to the rollout's lanes."""
+    kept: parameters gathered inside the program, the batch padded to the rollout's lanes.
+    ``progress``: the program reports the steps done after every block
+    (:func:`swarm_jax.rollout.reporting`; the same bits)."""
     import jax
 
     from swarm_jax.params import replace_flat
     from swarm_jax.rollout import jit, make_rollout
 
-    rollout = make_rollout(model, sim)
+    rollout = make_rollout(model, sim, progress=True) if progress else make_rollout(model, sim)
 
     def replay(base, points: dict, scn, p_idx, s_idx):
         over = {k: points[k][p_idx] for k in swept}
@@ -259,11 +261,14 @@ def _swarm_sim_config(manifest: dict, row, reading_name: str, model, record_ever
 def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path,
                     animate: bool = False, snapshots: int = 5,
                     record_every: int | None = None, figures: bool = True,
-                    say: Callable[[str], None] = _silent) -> list[dict]:
+                    say: Callable[[str], None] = _silent,
+                    progress: bool = False) -> list[dict]:
     """Simulate ``rows`` (rows of the study's table) again with their trajectory recorded and
     write each one's ``trajectory.nc`` and (unless not ``figures``) figures under
     ``out_root``. ``say(line)`` hears what runs, each reading's compile and run times, each
     variant's check and metrics (rounded) before its figures are drawn, and the drawing's time.
+    ``progress``: a bar over the simulated time of each reading's run on stderr
+    (:class:`swarm_jax.cli.terminal.SimulatedTime`).
 
     Returns one record per row: ``{"reading", "variant", "dir", "paths", "metrics",
     "differs"}``, ``differs`` naming the metrics whose bits are not the row's (empty when the
@@ -273,11 +278,11 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
 
     from swarm_jax import store
     from swarm_jax.cli.sim import write_figures
-    from swarm_jax.cli.terminal import compile_clock
+    from swarm_jax.cli.terminal import SimulatedTime, compile_clock
     from swarm_jax.metrics import METRIC_NAMES
     from swarm_jax.names import leaf
     from swarm_jax.params import PARAM_NAMES, Params, as_arrays, flat_params, replace_flat
-    from swarm_jax.rollout import lanes
+    from swarm_jax.rollout import lanes, reporting
 
     every = study.sim.metric_every
     rec = record_every or max(every, round(RECORD_EVERY / every) * every)
@@ -314,16 +319,23 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
         L = lanes("auto", sc.batch.n_robots, sc.batch.n_obstacles)
         rows_p = np.r_[np.arange(v), np.full(-(-v // L) * L - v, v - 1)]
         pts = {k: jnp.asarray(part[k].to_numpy()[rows_p], dtype) for k in swept}
-        fn = _replay_program(rd.model, sim, swept)
+        fn = _replay_program(rd.model, sim, swept, progress)
         say(f"reading {rd.name}: compiling and running {v} variant{'' if v == 1 else 's'} "
             f"({len(rows_p)} lanes) ...")
         args = (as_arrays(base, dtype), pts, sc.batch, jnp.arange(len(rows_p), dtype=jnp.int32),
                 jnp.asarray(s_idx[rows_p], jnp.int32))
+        # one variant at a time (L = 1) reports each variant's steps in turn
+        bar = (SimulatedTime(sim.n_steps, float(base.sim.dt), f"reading {rd.name}",
+                             runs=len(rows_p) if L == 1 else 1) if progress else None)
         t0 = time.perf_counter()
-        with compile_clock() as clock:
-            metrics, traj, _ = fn(*args)
-            metrics, traj = jax.tree_util.tree_map(lambda x, v=v: np.asarray(x)[:v],
-                                                   (metrics, traj))
+        try:
+            with compile_clock() as clock, reporting(bar):
+                metrics, traj, _ = fn(*args)
+                metrics, traj = jax.tree_util.tree_map(lambda x, v=v: np.asarray(x)[:v],
+                                                       (metrics, traj))
+        finally:
+            if bar is not None:
+                bar.close()
         say(f"reading {rd.name}: {clock.done(time.perf_counter() - t0)}")
         table = {c: part[c].to_numpy() for c in METRIC_NAMES}  # in the table's own dtypes
         for j, (_, row) in enumerate(part.iterrows()):
@@ -458,7 +470,8 @@ def _run(args) -> int:
     study = rebuild_study(manifest)  # once the choice is accepted: it builds the scenarios
     snapshots = 5 if args.snapshots is None else args.snapshots
     done = replay_variants(d, manifest, study, rows, args.out or d / "replay", args.animate,
-                           snapshots, args.record_every, say=say)
+                           snapshots, args.record_every, say=say,
+                           progress=sys.stderr.isatty())  # a bar on a terminal only
     status = 0
     for r in done:
         print(f"variant {r['variant']} ({r['reading']}): wrote")

@@ -108,15 +108,19 @@ def metric_lines(metrics: dict) -> list[str]:
 
 
 class SimulatedTime:
-    """A bar over the simulated time of one long run (``swarm-sim`` on a terminal), drawn by
-    tqdm on stderr: ``bar(steps)`` moves it to ``steps * dt`` seconds, the rollout's progress
-    callback (:func:`swarm_jax.simulate`'s ``progress``); ``bar.close()`` ends it."""
+    """A bar over the simulated time of long runs (``swarm-sim``, ``swarm-replay`` on a
+    terminal), drawn by tqdm on stderr: ``bar(steps)`` moves it to ``steps * dt`` seconds, the
+    rollout's progress callback (:func:`swarm_jax.simulate`'s ``progress``); ``bar.close()``
+    ends it. ``runs``: that many runs of ``n_steps`` reported one after another (variants run
+    one at a time, :func:`swarm_jax.rollout.layout`): a count of steps below the last one is
+    the next run's, and the bar covers them all."""
 
-    def __init__(self, n_steps: int, dt: float, desc: str = "simulated"):
+    def __init__(self, n_steps: int, dt: float, desc: str = "simulated", runs: int = 1):
         from tqdm.auto import tqdm
 
-        self.dt, self.first = dt, True
-        self.bar = tqdm(total=n_steps * dt, desc=desc, unit="s", smoothing=0.1,
+        self.n_steps, self.dt, self.first = n_steps, dt, True
+        self.before, self.last = 0, 0  # the steps of the runs done, the last count heard
+        self.bar = tqdm(total=runs * n_steps * dt, desc=desc, unit="s", smoothing=0.1,
                         bar_format="{desc} {n:.4g} of {total:.4g} s |{bar}| "
                                    "{percentage:3.0f}% [{elapsed}<{remaining}]")
 
@@ -124,7 +128,10 @@ class SimulatedTime:
         if self.first:  # the clock from the first block on: the compile time is not the run's
             self.first = False
             self.bar.reset(total=self.bar.total)
-        self.bar.update(steps * self.dt - self.bar.n)
+        if steps < self.last:  # the next run has begun
+            self.before += self.n_steps
+        self.last = steps
+        self.bar.update((self.before + steps) * self.dt - self.bar.n)
 
     def close(self) -> None:
         self.bar.close()

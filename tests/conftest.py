@@ -19,3 +19,42 @@ if _ENV not in os.environ:
 from swarm_jax import compilation_cache  # noqa: E402 -- after the environment above
 
 compilation_cache.use(os.environ[_ENV])  # in this process too, whatever the entry point
+
+
+# Where the suite's time goes: with SWARM_JAX_TEST_COMPILES=FILE every test appends one JSON line
+# to FILE (each xdist worker to FILE.<worker>): its XLA compile seconds (cache reads included),
+# the programs it compiled and those read back from the persistent cache, by function name.
+# Compiles inside CLI subprocesses are not seen. `python -m benchmarks.test_compiles FILE*`
+# sums them.
+_COMPILES = os.environ.get("SWARM_JAX_TEST_COMPILES")
+if _COMPILES:
+    import json
+    import time
+
+    import pytest
+    from jax import monitoring
+
+    _now = {"compile_s": 0.0, "programs": [], "hits": 0}
+
+    def _on_duration(event, duration, **kwargs):
+        if event == "/jax/core/compile/backend_compile_duration":
+            _now["compile_s"] += duration
+            _now["programs"].append([kwargs.get("fun_name", "?"), round(duration, 3)])
+
+    def _on_event(event, **kwargs):
+        if event == "/jax/compilation_cache/cache_hits":
+            _now["hits"] += 1
+
+    monitoring.register_event_duration_secs_listener(_on_duration)
+    monitoring.register_event_listener(_on_event)
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_protocol(item, nextitem):
+        _now.update(compile_s=0.0, programs=[], hits=0)
+        start = time.perf_counter()
+        yield
+        worker = os.environ.get("PYTEST_XDIST_WORKER")
+        path = f"{_COMPILES}.{worker}" if worker else _COMPILES
+        with open(path, "a") as f:
+            wall = round(time.perf_counter() - start, 3)
+            f.write(json.dumps({"test": item.nodeid, "wall_s": wall, **_now}) + "\n")

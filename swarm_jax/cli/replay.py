@@ -282,7 +282,7 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
     from swarm_jax.metrics import METRIC_NAMES
     from swarm_jax.names import leaf
     from swarm_jax.params import PARAM_NAMES, Params, as_arrays, flat_params, replace_flat
-    from swarm_jax.rollout import lanes, reporting
+    from swarm_jax.rollout import reporting
 
     every = study.sim.metric_every
     rec = record_every or max(every, round(RECORD_EVERY / every) * every)
@@ -316,7 +316,7 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
         # up to LANES variants of a reading is one compiled program (a large scene, one
         # variant at a time, pads nothing: swarm_jax.rollout.layout)
         v = len(part)
-        L = lanes("auto", sc.batch.n_robots, sc.batch.n_obstacles)
+        L = sc.lanes
         rows_p = np.r_[np.arange(v), np.full(-(-v // L) * L - v, v - 1)]
         pts = {k: jnp.asarray(part[k].to_numpy()[rows_p], dtype) for k in swept}
         fn = _replay_program(rd.model, sim, swept, progress)

@@ -32,7 +32,6 @@ from swarm_jax.params import (
     dtype_violations,
     validate_params,
 )
-from swarm_jax.rollout import layout
 from swarm_jax.space import DESIGNS, Axis, Space
 from swarm_jax.sweep import Execution, Reading, Study, scenario_set
 
@@ -232,7 +231,7 @@ def study(cfg):
         raise ConfigError(f"sweep.readings: names must be unique, got {rnames}")
     sim = _resolve_neighbours(sim, parts)
     scns = scenario_set(parts)
-    definition = id_definition(cfg, sim, layout(scns.batch.n_robots, scns.batch.n_obstacles))
+    definition = id_definition(cfg, sim, scns.batching)
     out = Study(name=s.name, space=space, base=base, scenarios=scns,
                 readings=tuple(readings), sim=sim, definition=definition)
     _check_values(out, dtype)

@@ -23,7 +23,6 @@ from swarm_jax.params import (
     flat_params,
     limits_name,
 )
-from swarm_jax.rollout import lanes, layout
 from swarm_jax.sweep.files import (
     MANIFEST,
     OUTPUTS,
@@ -157,7 +156,7 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
     # every device gets whole lane blocks (swarm_jax.rollout.LANES) on the lane layout: the
     # same compiled loops for every chunk size and device count, hence the same bits for every
     # variant; one variant at a time (large scenes, swarm_jax.rollout.layout) pads nothing
-    L = lanes("auto", study.scenarios.batch.n_robots, study.scenarios.batch.n_obstacles)
+    L = study.scenarios.lanes
     C_pad = math.ceil(C / (n_dev * L)) * n_dev * L
     with study_lock(out_dir, log):
         manifest = read_manifest(out_dir)
@@ -232,9 +231,8 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
         base = as_arrays(study.reading_params[r], dtype)
         columns = flat_params(study.reading_params[r])  # the table's parameter columns
         sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
-        batching = layout(study.scenarios.batch.n_robots, study.scenarios.batch.n_obstacles)
         fn, _, bat = _chunk_program(rd.model, sim, tuple(points), devices, study.controller,
-                                    batching)
+                                    study.scenarios.batching)
         idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
         t0 = time.perf_counter()
         if bar is not None:  # the bar says why it stands still
@@ -261,7 +259,7 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
                 host = {f: np.array(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
                 timing["overflow_reruns"] += _rerun_overflows(
                     host, np.asarray(overflow)[: len(v)], v, rd.model, sim, tuple(points),
-                    devices, base, pts, study.scenarios.batch, n_s, study.controller, study.own)
+                    devices, base, pts, study.scenarios, n_s, study.controller, study.own)
             else:
                 host = {f: np.asarray(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
             t1 = time.perf_counter()

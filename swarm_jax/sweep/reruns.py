@@ -10,7 +10,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from swarm_jax import neighbours as N
-from swarm_jax import scenarios as S
 from swarm_jax.controller import PAPER, Controller
 from swarm_jax.metrics import METRIC_NAMES
 from swarm_jax.params import (
@@ -18,14 +17,13 @@ from swarm_jax.params import (
     Params,
     SimOptions,
 )
-from swarm_jax.rollout import lanes, layout
 from swarm_jax.sweep.program import _chunk_program
-from swarm_jax.sweep.study import StudyError
+from swarm_jax.sweep.study import ScenarioSet, StudyError
 
 
 def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: ModelOptions,
                      sim: SimOptions, swept: tuple[str, ...], devices: tuple, base: Params,
-                     pts: dict, scn: S.Scenario, n_s: int, controller: Controller = PAPER,
+                     pts: dict, scenarios: ScenarioSet, n_s: int, controller: Controller = PAPER,
                      own=None) -> int:
     """Rerun the variants of a chunk whose neighbour lists overflowed (``overflow`` ``(C,)``,
     the bits of :data:`swarm_jax.neighbours.OVERFLOW`) under the project's one rerun policy
@@ -34,18 +32,20 @@ def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: Mod
     variant reruns; a study error when the lists cannot grow further."""
     def rerun(todo, sim):
         fn, _, bat = _chunk_program(model, sim, swept, devices, controller,
-                                    layout(scn.n_robots, scn.n_obstacles))
-        block = len(devices) * lanes("auto", scn.n_robots, scn.n_obstacles)
+                                    scenarios.batching)
+        block = len(devices) * scenarios.lanes
         size = math.ceil(len(todo) / block) * block
         vt = v[todo]
         vp = np.concatenate([vt, np.full(size - len(vt), vt[-1])])
-        out, again = fn(base, pts, scn, jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
+        out, again = fn(base, pts, scenarios.batch,
+                        jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
                         jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), own)
         for f in METRIC_NAMES:
             host[f][todo] = np.asarray(getattr(out, f))[: len(todo)]
         return np.asarray(again)[: len(todo)]
 
     try:  # the one policy simulate uses too (swarm_jax.neighbours.rerun_overflows)
-        return N.rerun_overflows(overflow, sim, scn.n_robots, scn.n_obstacles, rerun)
+        return N.rerun_overflows(overflow, sim, scenarios.batch.n_robots,
+                                 scenarios.batch.n_obstacles, rerun)
     except N.CapacityError as e:
         raise StudyError(str(e)) from None

@@ -21,6 +21,7 @@ from swarm_jax.params import (
     limits_name,
     replace_flat,
 )
+from swarm_jax.rollout import lanes, layout
 from swarm_jax.space import Space
 
 
@@ -46,6 +47,19 @@ class ScenarioSet:
     @property
     def size(self) -> int:
         return len(self.name)
+
+    @property
+    def batching(self) -> str:
+        """The layout its scenes run in, from their shapes alone
+        (:func:`swarm_jax.rollout.layout`): the one answer the study's id, the engine's chunk
+        programs and padding, the reruns and the replay read."""
+        return layout(self.batch.n_robots, self.batch.n_obstacles)
+
+    @property
+    def lanes(self) -> int:
+        """The multiple its chunks are padded to per device under :attr:`batching`
+        (:func:`swarm_jax.rollout.lanes`)."""
+        return lanes(self.batching, self.batch.n_robots, self.batch.n_obstacles)
 
 
 def scenario_set(parts: list[tuple[str, str, int, S.Scenario]]) -> ScenarioSet:

@@ -2,6 +2,7 @@
 docs/large_swarms.md.
 
     python docs/sharing.py [--sizes 4 16 64 256] [--steps 9000] [--count 2] [--out FILE]
+    python docs/sharing.py --table scaling [--sizes 16 64 256 1024] [--steps 12000] [--count 1]
 
 Readings (``model.obstacle_sum``, everything else the calibrated default, limits ``paper``):
 ``sum`` (eq. 11 as printed), ``mean`` (the calibrated default), ``own`` and ``neighbourhood``
@@ -16,6 +17,14 @@ Readings (``model.obstacle_sum``, everything else the calibrated default, limits
   neighbour path where ``sim.neighbours=auto`` takes it. One ``simulate`` call per reading
   and N (the scenes of both families in one batch).
 
+``--table scaling`` (the scaling table: no paper cases, ``--readings`` default ``mean`` and
+``neighbourhood``, ``--scale lattice``) sizes the large scenes by the start lattice instead:
+every length of a scene (the forest's rectangle, the maze's cell) is ``f`` times the one above,
+``f`` the smallest power of two whose maze cell of ``200 f`` holds the lattice (1 up to
+N = 81, 2 up to 361, 4 up to 1 521), and the run is ``f`` times ``--steps`` long, so that the
+way to the target, which grows with ``f``, can still be covered in time at the speed limit.
+Trees stay ``tree_spacing`` apart (a larger forest has more of them), walls ``point_spacing``.
+
 Columns, averaged over the scenes (counts summed): ``reached`` the metric (every robot within
 ``goal_radius`` = 25 of the target, which a lattice of more than a few robots at ``r0`` = 20
 cannot satisfy), ``centroid in`` the scenes whose centroid came within 25 of the target and
@@ -23,7 +32,9 @@ cannot satisfy), ``centroid in`` the scenes whose centroid came within 25 of the
 within ``robot_radius`` of an obstacle point, ``robot contacts`` the samples with two robots
 closer than ``2 robot_radius``, ``collisions`` the metric's contact episodes (every step, both
 kinds); ``formation error``, ``connectivity``, ``max speed`` the metrics; ``wall s`` the call's
-wall time (compilation included) for the whole batch (both families).
+wall time (compilation included) for the whole batch (both families), ``wall s / variant`` that
+divided by the batch's size. The scaling table adds ``scale`` (``f``), ``steps`` and ``start
+dist.`` (the centroid's first distance to the target).
 """
 
 from __future__ import annotations
@@ -37,6 +48,42 @@ import jax
 import numpy as np
 
 READINGS = ("sum", "mean", "own", "neighbourhood")
+
+#: The maze cell and forest rectangle at scale 1 (``--scale lattice`` multiplies them by f).
+MAZE_CELL = 200.0
+FOREST_SIZE = (800.0, 500.0)
+
+
+def lattice_scale(n: int, pitch: float = 20.0, point_spacing: float = 6.0) -> int:
+    """The scale ``f`` of the scaling table: the smallest power of two whose maze cell of
+    ``MAZE_CELL * f`` holds the start lattice of ``n`` robots at ``pitch`` (with a wall point's
+    spacing each side, as :func:`swarm_jax.maps.make_map` asks)."""
+    side = math.ceil(math.sqrt(n)) * pitch
+    f = 1
+    while side + 2 * point_spacing > MAZE_CELL * f:
+        f *= 2
+    return f
+
+
+def scene_specs(n: int, scale: str = "fixed") -> tuple[dict, int]:
+    """The ``MapSpec`` of each family at ``n`` robots and the scale ``f`` of the run's length.
+
+    ``fixed``: forests of ``FOREST_SIZE``, maze cells of 200 (400 where the lattice needs it),
+    ``f`` = 1; ``lattice``: every length times :func:`lattice_scale`."""
+    from swarm_jax import maps as MP
+
+    if scale == "lattice":
+        f = lattice_scale(n)
+        size, cell = (FOREST_SIZE[0] * f, FOREST_SIZE[1] * f), MAZE_CELL * f
+    else:
+        f, size = 1, FOREST_SIZE
+        side = math.ceil(math.sqrt(n)) * 20.0
+        cell = MAZE_CELL if side + 12 <= MAZE_CELL else 2 * MAZE_CELL
+    specs = {
+        "forest": MP.MapSpec(family="forest", n_robots=n, size=size, rotation="random"),
+        "maze": MP.MapSpec(family="maze", n_robots=n, maze_cells=(3, 3), maze_cell=cell),
+    }
+    return specs, f
 
 
 def _contacts(px, py, obstacles, radius):
@@ -101,6 +148,15 @@ def summary(scn, m, traj, wall, mp) -> dict:
     }
 
 
+def _start_distance(scn, traj) -> float:
+    """The centroid's mean distance to the target at the first sample, over the batch."""
+    rmask = np.asarray(scn.robot_mask, bool)
+    d = [np.hypot(traj["px"][b][0][rmask[b]].mean() - np.asarray(scn.target_x)[b],
+                  traj["py"][b][0][rmask[b]].mean() - np.asarray(scn.target_y)[b])
+         for b in range(rmask.shape[0])]
+    return float(np.mean(d))
+
+
 def paper_cases(steps: int):
     """``mean`` against ``neighbourhood`` on the paper's cases: a table (one row per reading
     and case)."""
@@ -144,9 +200,11 @@ def _part(tree, part: slice):
     return jax.tree_util.tree_map(lambda a: np.asarray(a)[part], tree)
 
 
-def large_scenes(sizes, steps: int, count: int, families=("forest", "maze")):
+def large_scenes(sizes, steps: int, count: int, families=("forest", "maze"),
+                 readings=READINGS, scale: str = "fixed"):
     """One row per N, family and reading; the scenes of every family at one N in one batch
-    (one ``simulate`` call, one compiled program, per reading and N)."""
+    (one ``simulate`` call, one compiled program, per reading and N). ``scale``: how the scenes
+    (and, for ``lattice``, the run's length) grow with N (:func:`scene_specs`)."""
     import pandas as pd
 
     import swarm_jax as sj
@@ -154,47 +212,66 @@ def large_scenes(sizes, steps: int, count: int, families=("forest", "maze")):
     from swarm_jax import scenarios as S
 
     mp = sj.Params().metric
-    sim = sj.SimOptions(n_steps=steps, record_every=10)
     rows = []
     for n in sizes:
-        side = math.ceil(math.sqrt(n)) * 20.0
-        specs = {
-            "forest": MP.MapSpec(family="forest", n_robots=n, size=(800.0, 500.0),
-                                 rotation="random"),
-            "maze": MP.MapSpec(family="maze", n_robots=n, maze_cells=(3, 3),
-                               maze_cell=200.0 if side + 12 <= 200 else 400.0),
-        }
-        scn = S.stack([MP.make_batch(specs[f], 0, count) for f in families])
-        for reading in READINGS:
+        specs, f = scene_specs(n, scale)
+        sim = sj.SimOptions(n_steps=steps * f, record_every=10)
+        scn = S.stack([MP.make_batch(specs[fam], 0, count) for fam in families])
+        for reading in readings:
             model = dataclasses.replace(sj.ModelOptions(), obstacle_sum=reading)
             m, traj, wall = run(scn, model, sim)
             for i, family in enumerate(families):
                 part = slice(i * count, (i + 1) * count)
                 row = {"N": n, "scene": family, "reading": reading}
-                row.update(summary(*(_part(x, part) for x in (scn, m, traj)), wall, mp))
+                parts = [_part(x, part) for x in (scn, m, traj)]
+                if scale == "lattice":
+                    row.update({"scale": f, "steps": steps * f,
+                                "start dist.": _start_distance(parts[0], parts[2])})
+                row.update(summary(*parts, wall, mp))
+                row["wall s / variant"] = round(wall / (count * len(families)), 1)
                 rows.append(row)
                 print(pd.DataFrame([row]).to_markdown(index=False, floatfmt=".2f"), flush=True)
     return pd.DataFrame(rows)
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[4, 16, 64])
-    ap.add_argument("--steps", type=int, default=9000, help="steps of the large scenes")
+    ap.add_argument("--table", choices=("readings", "scaling"), default="readings",
+                    help="readings: the paper cases and the four readings in fixed scenes; "
+                         "scaling: mean and neighbourhood in scenes sized by the start lattice")
+    ap.add_argument("--sizes", type=int, nargs="+", default=None,
+                    help="swarm sizes (default 4 16 64; scaling: 16 64 256 1024)")
+    ap.add_argument("--steps", type=int, default=None,
+                    help="steps of the large scenes (default 9000; scaling: 12000 at scale 1)")
     ap.add_argument("--paper-steps", type=int, default=12000, help="steps of the paper cases")
-    ap.add_argument("--count", type=int, default=2, help="scenes per family and N")
+    ap.add_argument("--count", type=int, default=None,
+                    help="scenes per family and N (default 2; scaling: 1)")
+    ap.add_argument("--readings", nargs="+", choices=READINGS, default=None,
+                    help="readings of the large scenes (default all four; scaling: mean "
+                         "neighbourhood)")
+    ap.add_argument("--scale", choices=("fixed", "lattice"), default=None,
+                    help="how the scenes grow with N (default fixed; scaling: lattice)")
     ap.add_argument("--skip-paper", action="store_true")
     ap.add_argument("--out", help="also write the tables (Markdown) to this file")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
+    scaling = a.table == "scaling"
+    sizes = a.sizes if a.sizes is not None else ([16, 64, 256, 1024] if scaling else [4, 16, 64])
+    steps = a.steps if a.steps is not None else (12000 if scaling else 9000)
+    count = a.count if a.count is not None else (1 if scaling else 2)
+    readings = a.readings or (("mean", "neighbourhood") if scaling else READINGS)
+    scale = a.scale or ("lattice" if scaling else "fixed")
+    if min(sizes) < 1 or steps < 1 or count < 1:
+        ap.error(f"--sizes, --steps and --count must be >= 1, not {sizes}, {steps}, {count}")
     parts = []
-    if not a.skip_paper:
+    if not (a.skip_paper or scaling):
         df = paper_cases(a.paper_steps)
         parts.append("### The paper's cases, mean against neighbourhood\n\n"
                      + df.to_markdown(index=False, floatfmt=".2f"))
         print(parts[-1], flush=True)
-    if a.sizes:
-        df = large_scenes(a.sizes, a.steps, a.count)
-        parts.append("### Large scenes\n\n" + df.to_markdown(index=False, floatfmt=".2f"))
+    if sizes:
+        df = large_scenes(sizes, steps, count, readings=readings, scale=scale)
+        title = "Scaling" if scaling else "Large scenes"
+        parts.append(f"### {title}\n\n" + df.to_markdown(index=False, floatfmt=".2f"))
         print(parts[-1], flush=True)
     if a.out:
         with open(a.out, "w") as f:

@@ -53,6 +53,10 @@ cp "$OUT/u_trap_literal_unlimited/trajectory.png" "$IMG/u_trap_literal_trajector
 sim large_forest scenario=forest scenario.n_robots=1024 'scenario.size=[2000,1200]' \
     sim.n_steps=20000
 cp "$OUT/large_forest/large_scene.png" "$IMG/large_scene_forest.png"
+# the same forest under the neighbourhood reading (docs/large_swarms.md; about 3 min on 2 cores)
+sim large_forest_neighbourhood scenario=forest scenario.n_robots=1024 'scenario.size=[2000,1200]' \
+    sim.n_steps=20000 model.obstacle_sum=neighbourhood
+cp "$OUT/large_forest_neighbourhood/large_scene.png" "$IMG/large_scene_forest_neighbourhood.png"
 
 # the main job: the default study, limited and unlimited side by side
 swarm-sweep hydra.run.dir="$OUT/default"

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import logging
 import math
 import time
 
@@ -254,6 +255,9 @@ def main(argv=None) -> None:
     ap.add_argument("--skip-paper", action="store_true")
     ap.add_argument("--out", help="also write the tables (Markdown) to this file")
     a = ap.parse_args(argv)
+    # the neighbour lists' overflow reruns (level INFO) explain a call's wall time: print them
+    logging.basicConfig(format="%(name)s: %(message)s")
+    logging.getLogger("swarm_jax.neighbours").setLevel(logging.INFO)
     scaling = a.table == "scaling"
     sizes = a.sizes if a.sizes is not None else ([16, 64, 256, 1024] if scaling else [4, 16, 64])
     steps = a.steps if a.steps is not None else (12000 if scaling else 9000)

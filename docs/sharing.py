@@ -34,7 +34,7 @@ closer than ``2 robot_radius``, ``collisions`` the metric's contact episodes (ev
 kinds); ``formation error``, ``connectivity``, ``max speed`` the metrics; ``wall s`` the call's
 wall time (compilation included) for the whole batch (both families), ``wall s / variant`` that
 divided by the batch's size. The scaling table adds ``scale`` (``f``), ``steps`` and ``start
-dist.`` (the centroid's first distance to the target).
+dist.`` (the centroid's distance to the target at the first sample, 0.5 s in).
 """
 
 from __future__ import annotations
@@ -150,7 +150,8 @@ def summary(scn, m, traj, wall, mp) -> dict:
 
 
 def _start_distance(scn, traj) -> float:
-    """The centroid's mean distance to the target at the first sample, over the batch."""
+    """The centroid's distance to the target at the first sample (0.5 s in), averaged over the
+    batch."""
     rmask = np.asarray(scn.robot_mask, bool)
     d = [np.hypot(traj["px"][b][0][rmask[b]].mean() - np.asarray(scn.target_x)[b],
                   traj["py"][b][0][rmask[b]].mean() - np.asarray(scn.target_y)[b])

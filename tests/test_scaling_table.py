@@ -62,8 +62,10 @@ def test_scaling_table_end_to_end_at_four_robots(tmp_path, capsys):
     rows = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines[4:]]
     assert [r[:5] for r in rows] == [["4", "forest", "mean", "1", "20"],
                                      ["4", "maze", "mean", "1", "20"]]
-    # the maze's start lattice sits in the first cell's centre, the target in the last one's
-    assert float(rows[1][5]) == pytest.approx(math.hypot(400.0, 400.0), abs=0.01)
+    # the maze's start lattice sits in the first cell's centre, the target in the last one's;
+    # the first sample is 0.5 s in, when a swarm from rest has moved at most u_max t^2 / 2 = 0.03
+    assert float(rows[1][5]) == pytest.approx(math.hypot(400.0, 400.0), abs=0.04)
+    assert float(rows[1][5]) != pytest.approx(math.hypot(400.0, 400.0), abs=1e-3)
     # 1 s at most 2 m/s from a start far away: nothing reached
     assert [r[head.index("centroid in")] for r in rows] == ["0/1", "0/1"]
 

@@ -69,15 +69,16 @@ def own(cls) -> list[tuple]:
             for f in dataclasses.fields(cls)]
 
 
-def merged(name: str, doc: str, *sources) -> type:
+def merged(name: str, doc: str, *sources, module: str = __name__) -> type:
     """A config dataclass of the fields of ``sources`` (lists from :func:`mirror` or
-    :func:`own`) in their order, a name taken by an earlier source skipped."""
+    :func:`own`) in their order, a name taken by an earlier source skipped; ``module``: the
+    module that holds it (where pickle and the API reference look it up)."""
     fs: dict[str, tuple] = {}
     for src in sources:
         for f in src:
             fs.setdefault(f[0], f)
     cls = dataclasses.make_dataclass(name, list(fs.values()),
-                                     namespace={"__doc__": doc, "__module__": __name__})
+                                     namespace={"__doc__": doc, "__module__": module})
     for f in dataclasses.fields(cls):  # a made class has no source: the API reference finds
         if f.default_factory is not dataclasses.MISSING:  # a field by its class attribute
             setattr(cls, f.name, f.default_factory())  # (instances get their own, as ever)

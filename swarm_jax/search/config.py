@@ -24,10 +24,11 @@ from omegaconf import MISSING
 from swarm_jax import config as C
 from swarm_jax import names
 from swarm_jax import scenarios as S
+from swarm_jax.config import schemas
 from swarm_jax.search.objectives import Weights
 from swarm_jax.search.problem import Problem, SearchError
 from swarm_jax.search.strategies import Strategy
-from swarm_jax.space import Axis
+from swarm_jax.space import Axis, Space
 
 
 @dataclass
@@ -47,18 +48,26 @@ class StrategyConfig:
     seed: int = 0
 
 
-@dataclass
-class SearchAxisConfig:
-    name: str = MISSING  # dotted gain name, e.g. gains.c1
-    low: float = MISSING
-    high: float = MISSING
-    log: bool = False
+#: One searched axis: the fields of :class:`swarm_jax.space.Axis` a search reads (``name`` a
+#: dotted parameter name such as ``gains.c1``, ``log``), its ``low`` and ``high`` required and
+#: numbers (a strategy searches a bounded box) and no ``num``, ``values`` or ``offset_of``
+#: (grid points, explicit values and offsets belong to a sweep's samplers).
+SearchAxisConfig = schemas.merged(
+    "SearchAxisConfig", "One searched axis (:class:`swarm_jax.space.Axis`, a bounded range).",
+    schemas.mirror(Axis, skip=("num", "values", "offset_of"),
+                   config={"low": (float, field(default=MISSING)),
+                           "high": (float, field(default=MISSING))}),
+    module=__name__)
 
-
-@dataclass
-class SearchSpaceConfig:
-    axes: list[SearchAxisConfig] = field(default_factory=list)
-    constraints: list[str] = field(default_factory=list)  # e.g. "gains.r_alpha > gains.r0"
+#: A search's space: the fields of :class:`swarm_jax.space.Space` a search reads, its axes
+#: :class:`SearchAxisConfig` (none by default) and its ``constraints`` (expressions such as
+#: ``"gains.r_alpha > gains.r0"``); the sampler and its counts are the strategy's
+#: (:class:`StrategyConfig`).
+SearchSpaceConfig = schemas.merged(
+    "SearchSpaceConfig", "A search's axes and constraints (:class:`swarm_jax.space.Space`).",
+    schemas.mirror(Space, skip=("sampler", "n", "seed", "levels"),
+                   config={"axes": (list[SearchAxisConfig], field(default_factory=list))}),
+    module=__name__)
 
 
 #: Mirrors :class:`swarm_jax.search.objectives.Weights` (its defaults, one definition).

@@ -294,7 +294,7 @@ def params_of(row: pd.Series, base: Params | None = None) -> Params:
 def describe(row: pd.Series) -> str:
     """One line: the switches, the limits and the radii of a ranked row."""
     m = model_of(row)
-    lim = ", ".join(f"{k}={float(row[f'sim.{k}']):g}" for k in ("v_max", "u_max"))
+    lim = ", ".join(f"{k}={float(row[N.join('sim', k)]):g}" for k in ("v_max", "u_max"))
     return (f"{m.describe()}; {lim}; r_alpha={float(row['gains.r_alpha']):g}, "
             f"k_ov={float(row['gains.k_ov']):g}")
 

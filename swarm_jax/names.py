@@ -1,8 +1,8 @@
 """Dotted parameter names (``gains.c1``, ``sim.dt``, ``metric.goal_radius``): the one place that
-splits them, for the edges that meet them (overrides, axes, table columns). Inside, parameters
-travel as :class:`swarm_jax.params.Params`; :func:`value` reads one leaf of it by name, and
-:func:`swarm_jax.params.flat_params` and :func:`swarm_jax.params.replace_flat` cross between
-the two."""
+builds and splits them, for the edges that meet them (overrides, axes, table columns). Inside,
+parameters travel as :class:`swarm_jax.params.Params`; :func:`value` reads one leaf of it by
+name, and :func:`swarm_jax.params.flat_params` and :func:`swarm_jax.params.replace_flat` cross
+between the two."""
 
 from __future__ import annotations
 
@@ -12,6 +12,14 @@ from swarm_jax.params import Params
 
 #: The groups of :class:`swarm_jax.params.Params`, the first part of every parameter's name.
 GROUPS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
+
+
+def join(group: str, leaf: str) -> str:
+    """``("gains", "c1")`` -> ``"gains.c1"``; ``("", name)`` -> ``name``: the inverse of
+    :func:`split`. ``ValueError`` for a group holding a dot (it would not split back)."""
+    if "." in group:
+        raise ValueError(f"a parameter group holds no dot, got {group!r}")
+    return f"{group}.{leaf}" if group else leaf
 
 
 def split(name: str) -> tuple[str, str]:

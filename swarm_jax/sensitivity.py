@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
+from swarm_jax import names as N
 from swarm_jax.params import (
     DEFAULT_MODEL,
     Gains,
@@ -26,6 +27,7 @@ from swarm_jax.params import (
     Params,
     SimOptions,
     as_arrays,
+    flat_params,
     replace_flat,
     validate_params,
 )
@@ -40,7 +42,7 @@ from swarm_jax.search.surrogates import (
 )
 
 #: Every controller gain, as dotted names (the default ``wrt``).
-GAIN_NAMES: tuple[str, ...] = tuple(f"gains.{f}" for f in Gains.__dataclass_fields__)
+GAIN_NAMES: tuple[str, ...] = tuple(N.join("gains", f) for f in Gains.__dataclass_fields__)
 
 DEFAULT_METRICS: tuple[str, ...] = (
     "final_distance", "formation_error", "shape_distortion", "min_pair_distance",
@@ -104,8 +106,7 @@ def sensitivities(params: Params, scenarios: Scenario, model: ModelOptions = DEF
         scenarios = jax.tree_util.tree_map(lambda a: a[None], scenarios)
     dtype = scenarios.robot_x.dtype
     p = as_arrays(params, dtype)
-    flat = {f"{g}.{f}": getattr(getattr(p, g), f) for g in ("gains", "sim", "metric")
-            for f in getattr(p, g).__dataclass_fields__}
+    flat = flat_params(p)  # every parameter by its dotted name, as arrays of the dtype
     try:
         x = jnp.stack([flat[k] for k in wrt])
     except KeyError as e:

@@ -28,6 +28,7 @@ from omegaconf import DictConfig
 
 from swarm_jax import config as C
 from swarm_jax import files
+from swarm_jax import names as N
 from swarm_jax.cli import hydra_app, log
 
 C.register_calibrate_configs()
@@ -39,10 +40,10 @@ def _yaml_presets(row, model) -> str:
     lines += [f"{k}: {v}" for k, v in vars(model).items()]
     lines += ["", "# --- swarm_jax/conf/limits/paper.yaml (the actuator limits)", "# @package sim"]
     for k in ("v_max", "u_max"):
-        v = float(row[f"sim.{k}"])
+        v = float(row[N.join("sim", k)])
         lines.append(f"{k}: {'.inf' if math.isinf(v) else repr(v)}")
     lines += ["", "# --- gains not in Table I (swarm_jax/conf/gains/paper.yaml)"]
-    lines += [f"{k}: {float(row[f'gains.{k}'])!r}" for k in ("r_alpha", "k_ov")]
+    lines += [f"{k}: {float(row[N.join('gains', k)])!r}" for k in ("r_alpha", "k_ov")]
     return "\n".join(lines) + "\n"
 
 

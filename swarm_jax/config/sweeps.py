@@ -10,6 +10,7 @@ import itertools
 from omegaconf import DictConfig
 
 from swarm_jax import maps as MP
+from swarm_jax import names
 from swarm_jax import neighbours as N
 from swarm_jax.config.convert import (
     ConfigError,
@@ -113,8 +114,8 @@ def _reading(i: int, r: dict, base_model: dict):
             raise ConfigError(f"{where}: give either limits or sim, not both")
         sim_over = dataclasses.asdict(LIMITS[r["limits"]])
     try:
-        over = [(f"gains.{k}", float(v)) for k, v in (r.get("gains") or {}).items()]
-        over += [(f"sim.{k}", float(v)) for k, v in sim_over.items()]
+        over = [(names.join("gains", k), float(v)) for k, v in (r.get("gains") or {}).items()]
+        over += [(names.join("sim", k), float(v)) for k, v in sim_over.items()]
     except (TypeError, ValueError) as e:
         raise ConfigError(f"{where}: parameter values must be numbers ({e})") from None
     return Reading(r["name"], model_options({**base_model, **r["overrides"]}),

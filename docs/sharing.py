@@ -76,10 +76,9 @@ def scene_specs(n: int, scale: str = "fixed") -> tuple[dict, int]:
     if scale == "lattice":
         f = lattice_scale(n)
         size, cell = (FOREST_SIZE[0] * f, FOREST_SIZE[1] * f), MAZE_CELL * f
-    else:
+    else:  # the lattice's fit decides the maze cell only: 200, or 400 where it does not fit
         f, size = 1, FOREST_SIZE
-        side = math.ceil(math.sqrt(n)) * 20.0
-        cell = MAZE_CELL if side + 12 <= MAZE_CELL else 2 * MAZE_CELL
+        cell = MAZE_CELL if lattice_scale(n) == 1 else 2 * MAZE_CELL
     specs = {
         "forest": MP.MapSpec(family="forest", n_robots=n, size=size, rotation="random"),
         "maze": MP.MapSpec(family="maze", n_robots=n, maze_cells=(3, 3), maze_cell=cell),

@@ -111,8 +111,16 @@ def test_other_study_or_chunking_in_same_directory_is_refused(tmp_path):
         _run(tmp_path, 8)
 
 
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The TINY study in chunks of 4, run once without interruption (in this process: the
+    reference the resumed and the sharded command-line runs must equal bit for bit)."""
+    _, table = _run(tmp_path_factory.mktemp("uninterrupted"), 4)
+    return table
+
+
 @pytest.mark.parametrize("fault, kept", [("after_chunk_file:2", 1), ("after_manifest:3", 3)])
-def test_resume_after_kill_9_equals_uninterrupted_run(tmp_path, fault, kept):
+def test_resume_after_kill_9_equals_uninterrupted_run(tmp_path, fault, kept, uninterrupted):
     """Killed with SIGKILL between writing a chunk and recording it, or right after recording:
     the rerun keeps exactly the recorded chunks and the final table equals a clean run's."""
     args = [*TINY, "execution.chunk_size=4", "execution.progress=false", "execution.cpu_devices=0"]
@@ -125,10 +133,8 @@ def test_resume_after_kill_9_equals_uninterrupted_run(tmp_path, fault, kept):
     resumed = _cli(*args, f"hydra.run.dir={tmp_path / 'crash'}")
     assert resumed.returncode == 0, resumed.stderr
     assert f"{kept} already done" in resumed.stdout + resumed.stderr
-    clean = _cli(*args, f"hydra.run.dir={tmp_path / 'clean'}")
-    assert clean.returncode == 0, clean.stderr
-    resumed_table, clean_table = R.load(tmp_path / "crash"), R.load(tmp_path / "clean")
-    pd.testing.assert_frame_equal(resumed_table, clean_table, check_exact=True)
+    # the clean run: the same study and chunking, uninterrupted (one for both faults)
+    pd.testing.assert_frame_equal(R.load(tmp_path / "crash"), uninterrupted, check_exact=True)
 
 
 def test_a_program_read_from_the_compilation_cache_is_counted_as_such(tmp_path):
@@ -176,34 +182,55 @@ def test_ci_smoke_cli_outputs(tmp_path):
         "paper_u_trap[1] + u_trap[3]")
 
 
-@pytest.mark.parametrize("override, message", [
-    ("sweep.space.axes=[{name: gains.c9, low: 0, high: 1, num: 2}]", "unknown parameter"),
-    ("sweep.space.axes=[{name: gains.c1, low: 1, high: 0, num: 2}]", "range is inverted"),
-    ("sweep.space.sampler=halton", "sampler must be one of"),
-    ("sweep.space.sampler=sobol", "sample count"),
-    ("execution.chunk_size=0", "chunk_size must be >= 1"),
-    ("sweep.scenarios=[]", "sweep.scenarios is empty"),
-])
-def test_bad_study_refused_before_compute(tmp_path, override, message):
-    r = _cli(*TINY, override, f"hydra.run.dir={tmp_path}")
-    assert r.returncode == 2, r.stderr
-    assert message in r.stderr
-    assert not (tmp_path / "manifest.json").exists()
+BAD_STUDIES = {
+    "unknown parameter": "sweep.space.axes=[{name: gains.c9, low: 0, high: 1, num: 2}]",
+    "range is inverted": "sweep.space.axes=[{name: gains.c1, low: 1, high: 0, num: 2}]",
+    "sampler must be one of": "sweep.space.sampler=halton",
+    "sample count": "sweep.space.sampler=sobol",
+    "chunk_size must be >= 1": "execution.chunk_size=0",
+    "sweep.scenarios is empty": "sweep.scenarios=[]",
+}
 
 
-def test_unwritable_output_directory_is_refused(tmp_path):
+@pytest.fixture(scope="module")
+def refused_runs(tmp_path_factory):
+    """``swarm-sweep`` on each bad study of :data:`BAD_STUDIES` (and into a run directory under
+    a file): every command started at once (each is a Python start of 2-3 s), then waited
+    for. ``message -> (run directory, returncode, stdout, stderr)``."""
+    root = tmp_path_factory.mktemp("refused")
+    blocker = root / "file"
+    blocker.write_text("not a directory")
+    runs = {m: (root / f"run{i}", [override]) for i, (m, override) in
+            enumerate(BAD_STUDIES.items())}
+    runs["unwritable"] = (blocker / "sub", [])
+    procs = {m: subprocess.Popen(
+        [sys.executable, "-m", "swarm_jax.cli.sweep", *TINY, *args, f"hydra.run.dir={d}"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for m, (d, args) in
+        runs.items()}
+    return {m: (runs[m][0], p.wait(timeout=300), *p.communicate()) for m, p in procs.items()}
+
+
+@pytest.mark.parametrize("message", list(BAD_STUDIES), ids=list(BAD_STUDIES.values()))
+def test_bad_study_refused_before_compute(refused_runs, message):
+    out_dir, rc, _, stderr = refused_runs[message]
+    assert rc == 2, stderr
+    assert message in stderr
+    assert not (out_dir / "manifest.json").exists()
+
+
+def test_unwritable_output_directory_is_refused(tmp_path, refused_runs):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
     # the engine's own check (used by API callers) names the directory and the reason
     with pytest.raises(StudyError, match="is not writable: .*Not a directory"):
         _run(blocker / "sub", 16)
     # from the CLI, Hydra already fails creating its run directory there, before any compute
-    r = _cli(*TINY, f"hydra.run.dir={blocker / 'sub'}")
-    assert r.returncode != 0
-    assert "Not a directory" in r.stdout + r.stderr
+    _, rc, stdout, stderr = refused_runs["unwritable"]
+    assert rc != 0
+    assert "Not a directory" in stdout + stderr
 
 
-def test_submitit_local_shards_and_merge(tmp_path):
+def test_submitit_local_shards_and_merge(tmp_path, uninterrupted):
     r = _cli("--multirun", "hydra/launcher=submitit_local", *TINY, "execution.chunk_size=4",
              "execution.progress=false", "execution.cpu_devices=0", "shard.count=2",
              "shard.index=0,1", f"hydra.sweep.dir={tmp_path}",
@@ -216,9 +243,8 @@ def test_submitit_local_shards_and_merge(tmp_path):
     assert merged.returncode == 0, merged.stderr
     df = R.load(tmp_path)
     assert len(df) == 28 and sorted(df["variant"]) == list(range(28))
-    # the same table as one unsharded run
-    _, single = _run(tmp_path / "single", 4)
-    pd.testing.assert_frame_equal(df, single, check_exact=True)
+    # the same table as one unsharded run of the same chunking
+    pd.testing.assert_frame_equal(df, uninterrupted, check_exact=True)
 
 
 def test_merge_refuses_shards_of_different_studies(tmp_path):

@@ -4,8 +4,9 @@ any compute; the command lines print it as one line, ``error: ...``, and exit wi
 The Python API (``validate_params``, ``from_points``, ``simulate``) and the functions the apps
 call on a composed config (``config.build``, ``config.study``, ``config.execution``, and
 ``swarm_jax.cli.refusal`` for Hydra's own errors) are checked in-process, cheaply; a
-representative set through the command lines themselves, all started at once
-(``docs/refusals.md`` lists the refusals).
+representative set through the command lines themselves: the Hydra apps as processes, all
+started at once, the argparse apps' ``main(argv)`` (what their console scripts exit with)
+in-process meanwhile (``docs/refusals.md`` lists the refusals).
 """
 
 import os
@@ -929,8 +930,9 @@ def test_a_bug_is_not_refused_as_bad_input():
 
 
 # ------------------------------------------------------------------------------------------
-# 7. the command lines: one line on stderr, exit status 2 (all started at once: each is a
-#    Python start of 2-3 s)
+# 7. the command lines: one line on stderr, exit status 2 (the Hydra apps all started at
+#    once: each is a Python start of 2-3 s; the argparse apps' main(argv), which their console
+#    scripts exit with, run in this process meanwhile)
 
 APPS = {"sim": "swarm_jax.cli.sim", "sweep": "swarm_jax.cli.sweep",
         "merge": "swarm_jax.cli.merge", "report": "swarm_jax.cli.report",
@@ -1020,16 +1022,65 @@ def cli_results(tmp_path_factory):
         (tmp / name).mkdir(parents=True)
         (tmp / name / "manifest.json").write_bytes(data)
     (tmp / "results.parquet").write_bytes(b"PAR1 no table PAR1")
-    procs = {}
-    for name, (app, args, *_, env) in _cli_cases(str(tmp)).items():
-        hydra = app in ("sim", "sweep", "search", "calibrate")
-        run_dir = [f"hydra.run.dir={tmp}/run_{name}"] if hydra else []
+    procs, out = {}, {}
+    cases = _cli_cases(str(tmp))
+    for name, (app, args, *_, env) in cases.items():
+        if app not in HYDRA_APPS:
+            continue
+        run_dir = [f"hydra.run.dir={tmp}/run_{name}"]
         environ = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
         procs[name] = subprocess.Popen(
             [sys.executable, "-m", APPS[app], *run_dir, *args], stdout=subprocess.PIPE,
             stderr=subprocess.PIPE, text=True, env={**environ, **env}, cwd=tmp)
-    out = {name: (p.wait(timeout=300), *p.communicate()) for name, p in procs.items()}
+    for name, (app, args, *_, env) in cases.items():
+        if app not in HYDRA_APPS:
+            assert not env  # (no argparse case sets its environment)
+            out[name] = _argparse_app(APPS[app], args, cwd=tmp)
+    out.update({name: (p.wait(timeout=300), *p.communicate()) for name, p in procs.items()})
     return str(tmp), out
+
+
+HYDRA_APPS = ("sim", "sweep", "search", "calibrate")
+
+
+def _argparse_app(module: str, args, cwd):
+    """``(status, stdout, stderr)`` of an argparse app's ``main(args)`` run in this process in
+    ``cwd``, ``HYDRA_FULL_ERROR`` unset: the status its console script exits with, and on
+    stderr what a process would show there too (log records of WARNING and above, as logging's
+    last-resort handler prints them; warnings; the traceback of an uncaught exception)."""
+    import contextlib
+    import importlib
+    import io
+    import logging
+    import traceback
+    import warnings
+
+    main = importlib.import_module(module).main
+    stdout, stderr = io.StringIO(), io.StringIO()
+    handler = logging.StreamHandler(stderr)
+    handler.setLevel(logging.WARNING)
+    root, here, full = logging.getLogger(), os.getcwd(), os.environ.pop("HYDRA_FULL_ERROR", None)
+    root.addHandler(handler)
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr), \
+                warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            try:
+                status = main(list(args))
+            except SystemExit as e:
+                status = e.code if isinstance(e.code, int) else 1
+            except Exception:  # noqa: BLE001 -- what the process would print and exit with
+                traceback.print_exc(file=stderr)
+                status = 1
+        for w in caught:
+            stderr.write(warnings.formatwarning(w.message, w.category, w.filename, w.lineno))
+    finally:
+        os.chdir(here)
+        root.removeHandler(handler)
+        if full is not None:
+            os.environ["HYDRA_FULL_ERROR"] = full
+    return status, stdout.getvalue(), stderr.getvalue()
 
 
 @pytest.mark.parametrize("name", list(_cli_cases("{tmp}")))

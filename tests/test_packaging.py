@@ -32,12 +32,19 @@ HYDRA_APPS = {"swarm-sim": "sim", "swarm-sweep": "swarm_sweep", "swarm-search": 
 CLIS = [*HYDRA_APPS, "swarm-sweep-merge", "swarm-report", "swarm-replay"]
 
 
-def _cli(prog, *args, cwd, timeout=300):
+def _command(prog, *args):
     exe = BIN / prog if (BIN / prog).exists() else shutil.which(prog)
     assert exe, f"no {prog} next to {sys.executable} nor on PATH: pip install -e ."
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    return subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=timeout,
-                          cwd=cwd, env=env)
+    return [str(exe), *args]
+
+
+def _env():
+    return {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+
+
+def _cli(prog, *args, cwd, timeout=300):
+    return subprocess.run(_command(prog, *args), capture_output=True, text=True,
+                          timeout=timeout, cwd=cwd, env=_env())
 
 
 def _load(name: str, path: Path):
@@ -51,6 +58,46 @@ def _load(name: str, path: Path):
 def _source_tree(dst: Path) -> Path:
     """What a clean clone builds: CI's own copy of the checkout (``.ci/wheel_smoke.py``)."""
     return _load("wheel_smoke", ROOT / ".ci" / "wheel_smoke.py").source_tree(dst)
+
+
+HELP_CASES = [
+    ("swarm-sim", [], "sim", "swarm-sim: simulate one scenario"),
+    ("swarm-sim", ["--config-name=search_trial"], "search_trial", "swarm-sim in trial mode"),
+    ("swarm-sweep", [], "swarm_sweep", "swarm-sweep: run a study"),
+    ("swarm-search", [], "swarm_search", "swarm-search: tune gains"),
+    ("swarm-calibrate", [], "swarm_calibrate", "swarm-calibrate: which reading"),
+    ("swarm-sweep", ["sweep=interpretations"], "swarm_sweep", "swarm-sweep: run a study"),
+]
+ARGPARSE_APPS = ["swarm-sweep-merge", "swarm-report", "swarm-replay"]
+#: Every short command of this module (``--version``, ``--help``, ``--info``): argv.
+SHORT = sorted({*((p, "--version") for p in CLIS),
+                *((p, *a, "--help") for p, a, *_ in HELP_CASES),
+                ("swarm-sim", "scenario=paper_wall", "--help"),
+                *((p, "--help") for p in ARGPARSE_APPS),
+                ("swarm-sim", "--info", "searchpath")})
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    """``argv -> CompletedProcess`` of the installed console scripts on :data:`SHORT`, all
+    started at once (each is a Python start of 2-3 s), each in its own empty directory outside
+    the checkout."""
+    root = tmp_path_factory.mktemp("short")
+    procs = {}
+    for i, argv in enumerate(SHORT):
+        (root / str(i)).mkdir()
+        procs[argv] = subprocess.Popen(_command(*argv), stdout=subprocess.PIPE,
+                                       stderr=subprocess.PIPE, text=True, cwd=root / str(i),
+                                       env=_env())
+    done = {}
+    for argv, p in procs.items():
+        try:
+            out, err = p.communicate(timeout=300)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            raise
+        done[argv] = subprocess.CompletedProcess(list(argv), p.returncode, out, err)
+    return done
 
 
 def test_configs_live_in_the_package_with_no_link():
@@ -94,8 +141,8 @@ def test_installed_version_is_the_package_version():
 
 
 @pytest.mark.parametrize("prog", CLIS)
-def test_every_cli_prints_the_package_version(prog, tmp_path):
-    r = _cli(prog, "--version", cwd=tmp_path)
+def test_every_cli_prints_the_package_version(prog, short):
+    r = short[prog, "--version"]
     assert r.returncode == 0, r.stderr
     first, second = r.stdout.splitlines()
     assert first == f"{prog} (swarm_jax) {swarm_jax.__version__}"
@@ -122,17 +169,10 @@ def _help_groups(text: str) -> dict[str, str]:
     return dict(re.findall(r"^  (\w+)\s+= (\S+)", section, re.M))
 
 
-@pytest.mark.parametrize("prog, args, config_name, first_line", [
-    ("swarm-sim", [], "sim", "swarm-sim: simulate one scenario"),
-    ("swarm-sim", ["--config-name=search_trial"], "search_trial", "swarm-sim in trial mode"),
-    ("swarm-sweep", [], "swarm_sweep", "swarm-sweep: run a study"),
-    ("swarm-search", [], "swarm_search", "swarm-search: tune gains"),
-    ("swarm-calibrate", [], "swarm_calibrate", "swarm-calibrate: which reading"),
-    ("swarm-sweep", ["sweep=interpretations"], "swarm_sweep", "swarm-sweep: run a study"),
-])
+@pytest.mark.parametrize("prog, args, config_name, first_line", HELP_CASES)
 def test_help_says_what_the_app_does_and_lists_only_its_groups(prog, args, config_name,
-                                                                first_line, tmp_path):
-    r = _cli(prog, *args, "--help", cwd=tmp_path)
+                                                                first_line, short):
+    r = short[(prog, *args, "--help")]
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith(first_line)
     _fits_a_screen(r.stdout)
@@ -142,8 +182,8 @@ def test_help_says_what_the_app_does_and_lists_only_its_groups(prog, args, confi
     assert "is powered by Hydra" not in r.stdout and "--version" in r.stdout
 
 
-def test_help_shows_the_current_choice_and_the_options(tmp_path):
-    r = _cli("swarm-sim", "scenario=paper_wall", "--help", cwd=tmp_path)
+def test_help_shows_the_current_choice_and_the_options(short):
+    r = short["swarm-sim", "scenario=paper_wall", "--help"]
     assert r.returncode == 0, r.stderr
     assert _help_groups(r.stdout) == {"gains": "paper", "model": "paper_calibrated",
                                       "limits": "paper", "scenario": "paper_wall"}
@@ -153,21 +193,21 @@ def test_help_shows_the_current_choice_and_the_options(tmp_path):
     assert line.endswith("options: none, paper")
     # swarm-sim does not offer the studies: sweep=NAME belongs to swarm-sweep
     assert "ci_smoke" not in r.stdout
-    r = _cli("swarm-sweep", "--help", cwd=tmp_path)
+    r = short["swarm-sweep", "--help"]
     assert "ci_smoke" in r.stdout.split("== Config:")[0]
 
 
-@pytest.mark.parametrize("prog", ["swarm-sweep-merge", "swarm-report", "swarm-replay"])
-def test_argparse_help(prog, tmp_path):
-    r = _cli(prog, "--help", cwd=tmp_path)
+@pytest.mark.parametrize("prog", ARGPARSE_APPS)
+def test_argparse_help(prog, short):
+    r = short[prog, "--help"]
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith(f"usage: {prog} ") and "--version" in r.stdout
     _fits_a_screen(r.stdout)
     assert "``" not in r.stdout
 
 
-def test_apps_find_the_packaged_configs(tmp_path):
-    r = _cli("swarm-sim", "--info", "searchpath", cwd=tmp_path)
+def test_apps_find_the_packaged_configs(short):
+    r = short["swarm-sim", "--info", "searchpath"]
     assert r.returncode == 0, r.stderr
     assert re.search(r"\|\s*main\s*\|\s*pkg://swarm_jax\.conf\s*\|", r.stdout), r.stdout
 

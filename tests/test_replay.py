@@ -248,9 +248,12 @@ def test_stored_run_is_redrawn_without_simulating(tmp_path, monkeypatch, capsys)
     from swarm_jax.cli.sim import run
 
     run_dir = tmp_path / "run"
-    record = run(_compose("sim", "scenario=paper_wall", "sim.n_steps=300"), run_dir)
+    # the run of tests/test_cli_sim.py (its rollout program: read back from the test run's
+    # compilation cache when that module compiled it first)
+    record = run(_compose("sim", "scenario=paper_wall", "sim.n_steps=400", "sim.record_every=20",
+                          "gains.c1=0.5", "model=paper_literal"), run_dir)
     ds = store.read(run_dir)
-    assert ds.sizes["time"] == 300 // 20 and ds.attrs["source"] == "swarm-sim"
+    assert ds.sizes["time"] == 400 // 20 and ds.attrs["source"] == "swarm-sim"
     assert json.loads(ds.attrs["metrics"]) == record["metrics"]  # as metrics.json has them
     assert "scenario:" in ds.attrs["config"] and ds.attrs["reading"] == record["reading"]
 

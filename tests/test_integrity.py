@@ -50,9 +50,19 @@ def _cfg(*overrides):
 @pytest.fixture(scope="module")
 def xla_cache(tmp_path_factory):
     """A persistent compilation cache that this process fills and its subprocesses read: the
-    programs are compiled once here, and every ``swarm-sweep`` started below loads them."""
+    programs are compiled once, and every ``swarm-sweep`` started below loads them. The test
+    run's own cache (``tests/conftest.py``: every program, however fast it compiled) where
+    this process uses one, so that the study's programs another module compiled in this run
+    are read back, not compiled again; else a fresh one of this module's."""
     from jax.experimental.compilation_cache import compilation_cache as cc
 
+    from swarm_jax import compilation_cache
+
+    shared = os.environ.get(compilation_cache.ENV)
+    if (shared and jax.config.jax_compilation_cache_dir == str(Path(shared).expanduser())
+            and jax.config.jax_persistent_cache_min_compile_time_secs == 0.0):
+        yield shared
+        return
     path = tmp_path_factory.mktemp("xla_cache")
     keys = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs")
     old = {k: getattr(jax.config, k) for k in keys}

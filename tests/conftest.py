@@ -22,10 +22,10 @@ compilation_cache.use(os.environ[_ENV])  # in this process too, whatever the ent
 
 
 # Where the suite's time goes: with SWARM_JAX_TEST_COMPILES=FILE every test appends one JSON line
-# to FILE (each xdist worker to FILE.<worker>): its XLA compile seconds (cache reads included),
-# the programs it compiled and those read back from the persistent cache, by function name.
-# Compiles inside CLI subprocesses are not seen. `python -m benchmarks.test_compiles FILE*`
-# sums them.
+# to FILE (each xdist worker to FILE.<worker>): its wall and CPU seconds, its XLA compile seconds
+# (cache reads included), the programs it compiled and those read back from the persistent
+# cache, by function name. Compiles inside CLI subprocesses are not seen.
+# `python -m benchmarks.test_compiles FILE*` sums them.
 _COMPILES = os.environ.get("SWARM_JAX_TEST_COMPILES")
 if _COMPILES:
     import json
@@ -51,10 +51,14 @@ if _COMPILES:
     @pytest.hookimpl(hookwrapper=True)
     def pytest_runtest_protocol(item, nextitem):
         _now.update(compile_s=0.0, programs=[], hits=0)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         yield
         worker = os.environ.get("PYTEST_XDIST_WORKER")
         path = f"{_COMPILES}.{worker}" if worker else _COMPILES
         with open(path, "a") as f:
             wall = round(time.perf_counter() - start, 3)
-            f.write(json.dumps({"test": item.nodeid, "wall_s": wall, **_now}) + "\n")
+            # the CPU seconds of this process (every thread): on a shared machine, wall and
+            # compile seconds grow with the load, these much less
+            cpu = round(time.process_time() - cpu, 3)
+            f.write(json.dumps({"test": item.nodeid, "wall_s": wall, "cpu_s": cpu, **_now})
+                    + "\n")

@@ -29,14 +29,25 @@ from swarm_jax.swarm import world
 
 SIM = SimOptions(n_steps=200, metric_every=10, record_every=200)  # records the end state
 COUNT = 16
+# The scenes of the module's programs: 9 robots (a 3 x 3 lattice, whose middle robot has four
+# partners within r_alpha + skin, the corners two: lists that hold some pairs and leave the
+# diagonals out, as 12 did) entering a forest of 150 x 150 (30-35 trees; the swarm meets its
+# near edge within the run as it met the 240 x 240 one's). Compile time grows with the pairs
+# (robots x obstacles, robots x robots): 12 robots among some 85 trees took 6-8x the CPU
+# seconds to compile the module fixture's rollouts (cells 26 s, dense 49 s against 4 and 6 s)
+# for the same points.
+N_ROBOTS, FOREST = 9, 150.0
 
 
-def scenes(count: int, seed: int = 0, n: int = 12) -> S.Scenario:
-    """A lattice swarm entering a Poisson-disc forest; every third scene's trees move."""
+def scenes(count: int, seed: int = 0, n: int = N_ROBOTS, forest: float = FOREST,
+           edge: float = 45.0) -> S.Scenario:
+    """A lattice swarm entering a Poisson-disc forest (``forest`` x ``forest``, its near edge
+    at x = ``edge``); every third scene's trees move."""
     rng = np.random.default_rng(seed)
     out = []
     for i in range(count):
-        trees = MP.poisson_disc(rng, (240.0, 240.0), 22.0) + np.array([45.0, -120.0])
+        trees = (MP.poisson_disc(rng, (forest, forest), 22.0)
+                 + np.array([edge, -forest / 2]))
         vel = rng.uniform(-0.6, 0.6, trees.shape) if i % 3 == 2 else None
         out.append(S.from_points(np.asarray(S.lattice(n, 20.0)), trees,
                                  (360.0, rng.uniform(-50, 50)), rotation=1.0 if i % 2 else -1.0,
@@ -101,7 +112,10 @@ def test_lists_hold_every_pair_within_range_and_nothing_beyond():
     each robot's obstacle slots are exactly the obstacles within r_beta + skin, its robot slots
     the other robots within r_alpha + skin."""
     rng = np.random.default_rng(3)
-    n, m, lanes = 40, 300, 3
+    # 120 obstacles (300 once): every robot still has several within the widest cutoff and
+    # some within the narrowest, while the program's candidate and slot axes (sized m, to
+    # hold every pair) are 2.5x shorter
+    n, m, lanes = 40, 120, 3
     px = rng.uniform(0, 200, (n, lanes)).astype(np.float32)
     py = rng.uniform(0, 200, (n, lanes)).astype(np.float32)
     ox = rng.uniform(-20, 220, (m, lanes)).astype(np.float32)
@@ -124,6 +138,7 @@ def test_lists_hold_every_pair_within_range_and_nothing_beyond():
     near = jax.jit(lambda k, w, p: N.init(k, w, p, caps, 6.0))(k, w, p)
     assert not np.asarray(near.overflow).any()
     obst, rob = np.asarray(near.lists.obstacle), np.asarray(near.lists.robot)
+    found = [0, 0]
     for b in range(lanes):
         d2 = (px[:, None, b] - ox[None, :, b]) ** 2 + (py[:, None, b] - oy[None, :, b]) ** 2
         r2 = (px[:, None, b] - px[None, :, b]) ** 2 + (py[:, None, b] - py[None, :, b]) ** 2
@@ -131,8 +146,11 @@ def test_lists_hold_every_pair_within_range_and_nothing_beyond():
         for i in range(n):
             want = set(np.flatnonzero((d2[i] <= cut_o**2) & omask[:, b]))
             assert set(obst[:, i, b][obst[:, i, b] >= 0]) == want, (b, i)
+            found[0] += len(want)
             want = set(np.flatnonzero(r2[i] <= cut_r**2)) - {i}
             assert set(rob[:, i, b][rob[:, i, b] >= 0]) == want, (b, i)
+            found[1] += len(want)
+    assert found[0] > 2 * n * lanes and found[1] > n * lanes  # the lists are far from empty
 
 
 READINGS = {"default": DEFAULT_MODEL, "literal": PAPER_LITERAL,
@@ -149,7 +167,7 @@ def test_control_law_over_the_lists_equals_the_dense_one():
     rng = np.random.default_rng(0)
     w = world(scn)
     n = scn.n_robots
-    pos = rng.uniform([40, -100], [300, 100], (4, n, 2)).astype(np.float32)
+    pos = rng.uniform([40, -FOREST / 2], [45 + FOREST, FOREST / 2], (4, n, 2)).astype(np.float32)
     k = Kinematics(jax.lax.complex(jnp.asarray(pos[..., 0].T), jnp.asarray(pos[..., 1].T)),
                    jax.lax.complex(*(jnp.asarray(rng.normal(size=(n, 4)), jnp.float32)
                                      for _ in range(2))))
@@ -276,16 +294,18 @@ def test_the_rerun_policy_grows_what_was_outgrown_until_nothing_is_flagged(caplo
 
 
 def test_swarms_above_16_robots_meet_no_phantom_contact():
-    """Lattice swarms of 17 and 40 robots in open space on the neighbour path (one program:
-    the 17 padded to 40): the closest pair of the run is the one their states show, no
+    """Lattice swarms of 17 and 24 robots in open space on the neighbour path (one program:
+    the 17 padded to 24): the closest pair of the run is the one their states show, no
     collision, nothing to clear, as on the dense path. A padded fold over the robots once
-    read min_pair_distance 0, a collision and min_obstacle_clearance -1 for every such swarm."""
+    read min_pair_distance 0, a collision and min_obstacle_clearance -1 for every such swarm.
+    (24, 40 once: both above the folds' block of 16, both padded in the folds and the 17 in
+    the batch too, in a smaller program.)"""
     sim = SimOptions(n_steps=20, metric_every=1, record_every=1, neighbours="cells")
     scn = S.stack([S.from_points(np.asarray(S.lattice(n, 20.0)), [], (400.0, 0.0))
-                   for n in (17, 40)])
+                   for n in (17, 24)])
     m, traj = sj.simulate(Params(), scn, DEFAULT_MODEL, sim)
-    assert traj.px.shape == (2, 20, 40)
-    for b, n in enumerate((17, 40)):
+    assert traj.px.shape == (2, 20, 24)
+    for b, n in enumerate((17, 24)):
         xy = np.stack([np.concatenate([np.asarray(scn.robot_x)[b, None, :n],
                                        np.asarray(traj.px)[b, :, :n]]),
                        np.concatenate([np.asarray(scn.robot_y)[b, None, :n],
@@ -300,8 +320,10 @@ def test_swarms_above_16_robots_meet_no_phantom_contact():
 def test_the_raw_rollout_reports_overflow_per_variant():
     """make_rollout's Rollout.overflow flags exactly the variants whose lists outgrow a
     capacity (here: one scene with a tight cluster of robots, one with a sparse lattice)."""
-    tight = S.from_points(np.asarray(S.lattice(9, 4.0)), [(500.0, 0.0)], (600.0, 0.0))
-    loose = S.from_points(np.asarray(S.lattice(9, 60.0)), [(500.0, 0.0)], (600.0, 0.0))
+    # 4 robots (9 once): each of the tight cluster has 3 partners for 2 slots, the sparse
+    # lattice's none; a smaller program for the same flags
+    tight = S.from_points(np.asarray(S.lattice(4, 4.0)), [(500.0, 0.0)], (600.0, 0.0))
+    loose = S.from_points(np.asarray(S.lattice(4, 60.0)), [(500.0, 0.0)], (600.0, 0.0))
     scn = S.stack([tight, loose])
     p = params(2)
     sim = SimOptions(n_steps=20, metric_every=10, neighbours="cells",
@@ -315,10 +337,15 @@ def test_rk4_and_the_literal_reading_on_the_lists():
     """RK4 evaluates the field between states: the lists allow for the step about to be taken
     (a stage beyond the skin would be flagged). The literal reading's per-obstacle rotation
     gain folds the lists twice."""
-    scn, p = scenes(2, seed=2, n=6), params(2)
+    # a forest of 100 x 100 (some 15 trees; 240 x 240 once, some 85): the trees within r_beta
+    # are what the folds read, and the dense RK4 program (four stages over every pair)
+    # compiled 4-5x longer among 85. Its near edge at x = 35, 15 ahead of the swarm's front:
+    # at 45 the trees stayed beyond r_beta for the 60 steps, and the folds read no tree
+    scn, p = scenes(2, seed=2, n=6, forest=100.0, edge=35.0), params(2)
     sim = SimOptions(n_steps=60, metric_every=10, integrator="rk4")
     dense, _ = sj.simulate(p, scn, PAPER_LITERAL, dataclasses.replace(sim, neighbours="dense"))
     cells, _ = sj.simulate(p, scn, PAPER_LITERAL, dataclasses.replace(sim, neighbours="cells"))
+    assert (np.asarray(dense.min_obstacle_clearance) < 30.0).all()  # both swarms near trees
     _assert_close_to_dense(cells, dense, p)
 
 
@@ -333,15 +360,20 @@ def test_sweep_engine_reruns_overflows_whatever_the_chunking(tmp_path, monkeypat
     from swarm_jax.sweep import Execution, collect, run_study
 
     C.register_sweep_configs()
-    tiny = ["sweep=ci_smoke", "sim.n_steps=100", "sim.metric_every=10"]
+    # the horizon of tests/test_sweep.py's studies (TINY there): the dense study is their
+    # program, read from the test run's compilation cache where one of them compiled it
+    tiny = ["sweep=ci_smoke", "sim.n_steps=300", "sim.metric_every=10"]
 
     def study(*extra):
         with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
             return C.study(compose(config_name="swarm_sweep", overrides=tiny + list(extra)))
 
     sized = N.capacities_for
+    # 2 robot slots: the smoke study's second scene starts with robots that have 3 partners
+    # within r_alpha + skin, so it overflows at t = 0 in every chunking, and one rerun at 3
+    # (the most 4 robots can need) fits: two neighbour programs (1 slot took three: 1, 2, 3)
     monkeypatch.setattr(N, "capacities_for", lambda scn, p, skin: dataclasses.replace(
-        sized(scn, p, skin), robot_slots=1))
+        sized(scn, p, skin), robot_slots=2))
     cells = study("sim.neighbours=cells")
     assert cells.sim.neighbours == "cells" and cells.definition["sim"]["neighbours"] == "cells"
     tables = []

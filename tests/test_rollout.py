@@ -55,17 +55,28 @@ def test_batched_equals_loop_bit_for_bit_and_vmap_to_tolerance(batch):
     assert _simulate_fn()._cache_size() == programs
 
 
+@pytest.fixture(scope="module")
+def scenes96():
+    """96 random u_traps of 4 robots among 12 obstacles, in float32: 16 batches of 6 (seeds 11
+    to 26), each from the generator program of ``batch`` (one per count; 96 at once was a
+    program of its own, and another under x64)."""
+    spec = S.ScenarioSpec(family="u_trap", n_robots=4, n_obstacles=12)
+    return S.stack([S.make_batch(spec, seed=11 + j, count=6) for j in range(16)])
+
+
 @pytest.mark.parametrize("x64", [False, True], ids=["float32", "float64"])
-def test_a_variants_bits_do_not_depend_on_its_batch(x64):
+def test_a_variants_bits_do_not_depend_on_its_batch(x64, scenes96):
     """Property: any subset of a batch, in any order, gives every variant the same bits as the
     whole batch (batch sizes 1, 23, 64 and 96; random gains and scenarios)."""
     rng = np.random.default_rng(7)
-    sim = SimOptions(n_steps=300, metric_every=10)
+    # SHORT (300 steps once): in float32 the batches of one block of lanes then run the
+    # program test_batched_equals_loop_bit_for_bit_and_vmap_to_tolerance compiled (the same
+    # scene shapes, horizon and options)
+    sim = SHORT
     with jax.enable_x64(x64):
         dtype = jnp.float64 if x64 else jnp.float32
-        scn = S.make_batch(S.ScenarioSpec(n_obstacles=12), seed=11, count=96)
         scn = jax.tree_util.tree_map(
-            lambda x: x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, scn)
+            lambda x: x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, scenes96)
         c1 = rng.uniform(-0.5, 1.0, 96)
         p = replace_flat(as_arrays(Params(), dtype), **{
             "gains.c1": jnp.asarray(c1, dtype), "gains.c2": jnp.asarray(c1 + 1.5, dtype),

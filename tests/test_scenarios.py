@@ -88,8 +88,10 @@ def test_pad_appends_masked_robots_and_obstacles_and_keeps_the_rest():
         S.pad(scn, n_robots=3, n_obstacles=scn.n_obstacles)
 
 
+# The rollouts below run 4 robots among 12 obstacles for SHORT: one program for this file's two
+# tests and tests/test_rollout.py's batch (the test run's compilation cache shares it).
 def test_same_seed_same_numbers_different_seed_different_layout():
-    spec = S.ScenarioSpec(family="clutter", n_obstacles=8)
+    spec = S.ScenarioSpec(family="clutter", n_obstacles=12)
     a, b, c = S.make_batch(spec, 7, 4), S.make_batch(spec, 7, 4), S.make_batch(spec, 8, 4)
     for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
@@ -99,19 +101,24 @@ def test_same_seed_same_numbers_different_seed_different_layout():
     _assert_metrics_identical(ma, mb)
 
 
-def test_padding_4_to_8_robots_gives_same_metrics():
+def test_padding_4_to_6_robots_gives_same_metrics():
+    # two padded robots (two distinct far points: a pair of them too) and two padded
+    # obstacles; 8 robots and 14 obstacles padded the same way and took twice as long to
+    # compile (20.7 s against 11.1 s for the unpadded program, on the loaded 2-core machine)
     scn = sj.paper_u_trap()
-    padded = S.pad(scn, n_robots=8, n_obstacles=14)
+    padded = S.pad(scn, n_robots=6, n_obstacles=12)
     sim = SimOptions(n_steps=2000)
     m4, t4 = simulate(Params(), scn, DEFAULT_MODEL, dataclasses.replace(sim, record_every=100))
-    m8, t8 = simulate(Params(), padded, DEFAULT_MODEL, dataclasses.replace(sim, record_every=100))
-    _assert_metrics_equal(m4, m8, rtol=1e-4, atol=1e-3)
-    np.testing.assert_allclose(np.asarray(t4.px), np.asarray(t8.px)[:, :4], rtol=1e-4, atol=1e-3)
+    m6, t6 = simulate(Params(), padded, DEFAULT_MODEL, dataclasses.replace(sim, record_every=100))
+    _assert_metrics_equal(m4, m6, rtol=1e-4, atol=1e-3)
+    np.testing.assert_allclose(np.asarray(t4.px), np.asarray(t6.px)[:, :4], rtol=1e-4, atol=1e-3)
 
 
 def test_stack_mixes_sizes_in_one_batch():
-    mixed = S.stack([sj.paper_u_trap(), S.make_batch(S.ScenarioSpec(n_obstacles=20), 0, 2)])
-    assert S.batch_size(mixed) == 3 and mixed.n_obstacles == 20
+    # the paper's 10 obstacles padded to the batch's 12 (20 once: the same padding, and the
+    # program of the rollouts above)
+    mixed = S.stack([sj.paper_u_trap(), S.make_batch(S.ScenarioSpec(n_obstacles=12), 0, 2)])
+    assert S.batch_size(mixed) == 3 and mixed.n_obstacles == 12
     m, _ = simulate(Params(), mixed, DEFAULT_MODEL, SHORT)
     alone, _ = simulate(Params(), sj.paper_u_trap(), DEFAULT_MODEL, SHORT)
     _assert_metrics_equal(jax.tree_util.tree_map(lambda x: x[0], m), alone, rtol=1e-4, atol=1e-4)

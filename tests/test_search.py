@@ -96,7 +96,9 @@ def test_pareto_front_matches_brute_force(seed):
 
 def test_population_in_one_call_equals_single_rollouts(problem):
     x = np.array([[1.2, 0.7], [0.3, -0.5], [5.0, 2.5]])  # the last breaks c1 < c2 = 1.8
-    obj = make_population_evaluator(problem, 4)(x)
+    # a population of 8 (4 once), padded with repeats: the program the strategies of 8 points
+    # below run (random, sobol, es, es_grad, evosax), not one of its own
+    obj = make_population_evaluator(problem, 8)(x)
     np.testing.assert_array_equal(obj["feasible"], [True, True, False])
     assert np.isinf(obj["objective"][2]) and np.isnan(obj["escape_rate"][2])
     for i in range(2):

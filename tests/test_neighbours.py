@@ -34,8 +34,8 @@ COUNT = 16
 # diagonals out, as 12 did) entering a forest of 150 x 150 (30-35 trees; the swarm meets its
 # near edge within the run as it met the 240 x 240 one's). Compile time grows with the pairs
 # (robots x obstacles, robots x robots): 12 robots among some 85 trees took 6-8x the CPU
-# seconds to compile the module fixture's rollouts (cells 26 s, dense 49 s against 4 and 6 s)
-# for the same points.
+# seconds to compile and run the module fixture's rollouts (cells 26 s, dense 49 s against 4
+# and 6 s) for the same points.
 N_ROBOTS, FOREST = 9, 150.0
 
 

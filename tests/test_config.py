@@ -185,3 +185,5 @@ def test_the_large_scene_study_runs_64_robot_scenes_on_the_lists_under_two_shari
     assert [r.model.obstacle_sum for r in st.readings] == ["mean", "neighbourhood"]
     assert sorted(set(st.scenarios.family)) == ["forest", "maze"]
     assert st.scenarios.batch.robot_x.shape[-1] == 64
+    # "reached" must be reachable by an 8 x 8 lattice at r0 = 20 (its corners 99 from its centre)
+    assert st.definition["metric"]["goal_radius"] == 120.0

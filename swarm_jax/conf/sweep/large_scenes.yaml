@@ -6,7 +6,9 @@
 # scenes run on the neighbour lists (sim.neighbours=auto picks them at this size), 600 s
 # simulated. 14 feasible points (c1 < c2) x 4 scenes x 2 readings = 112 variants, one compiled
 # program per reading; the heatmaps show escape and formation error over (c1, c2) per reading,
-# over the four scenes and both k_2j. About 36 min on a 2-core CPU (docs/large_swarms.md).
+# over the four scenes and both k_2j; final distance to the target shows progress where none
+# arrives. 1 h 16 min on a loaded 2-core CPU, most of it neighbour-list overflow reruns under
+# neighbourhood (docs/large_swarms.md).
 #   swarm-sweep sweep=large_scenes
 sweep:
   name: large_scenes
@@ -23,6 +25,11 @@ sweep:
   readings:
     - {name: mean, overrides: {obstacle_sum: mean}}
     - {name: neighbourhood, overrides: {obstacle_sum: neighbourhood}}
+# "reached" asks for every robot within metric.goal_radius of the target: 25 (the 4-robot
+# default) cannot hold a 64-robot lattice at r0 = 20 (its corners are 99 from its centre), so
+# here it is 120, a disc that holds the whole formation packed at r0.
+metric:
+  goal_radius: 120.0
 sim:
   n_steps: 12000
 execution:

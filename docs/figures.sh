@@ -4,6 +4,7 @@
 #   bash docs/figures.sh            # runs into outputs/figures/, copies the figures to docs/img/
 #   bash docs/figures.sh --quick       # all but the c1 x c2 and global sensitivity studies
 #   bash docs/figures.sh --calibrate   # also reruns swarm-calibrate (about 50 min on 2 cores)
+#   bash docs/figures.sh --large       # also the 64-robot large-scene study (about 35 min)
 #
 # Tables are printed (swarm-report) and left in each run directory as report.md; the README and
 # docs quote them. Runs on the CPU; about 10 min on a 2-core machine without --calibrate (the
@@ -80,6 +81,13 @@ if [[ "${1:-}" != "--quick" ]]; then
     swarm-sweep sweep=global_sensitivity hydra.run.dir="$OUT/global_sensitivity"
     swarm-sweep sweep=global_sensitivity_morris hydra.run.dir="$OUT/global_sensitivity_morris"
     python docs/global_sensitivity.py "$OUT/global_sensitivity" "$OUT/global_sensitivity_morris"
+fi
+
+# the large-scene study of docs/large_swarms.md (112 variants of 64 robots, about 35 min on 2
+# cores): its maps, its tables, and the copy of its table the sensitivity notebook reads
+if [[ "${1:-}" == "--large" ]]; then
+    swarm-sweep sweep=large_scenes hydra.run.dir="$OUT/large_scenes"
+    python docs/large_scenes.py "$OUT/large_scenes" --img "$IMG" --copy docs/results/large_scenes
 fi
 
 # the search answers of docs/search.md, under the calibrated limits

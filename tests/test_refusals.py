@@ -458,8 +458,8 @@ BUILD_CASES = [
     ("scenario.target_velocity=[nan,0]", "scenario 'paper_u_trap': scenario.target_vx has "
                                          "non-finite velocities"),
     ("snapshots=-1", "snapshots must be >= 0"),
-    ("scenario=u_trap scenario.center=[1e20,0]", "scenario 'u_trap': scenario.robot_x has "
-                                                 "coordinates of magnitude"),
+    ("scenario=u_trap scenario.center=[1e20,0]", "scenario.center has coordinates of "
+                                                 "magnitude 1e+20"),
     ("scenario=u_trap scenario.center=[1,2,3]", "scenario.center must be [x, y]"),
     ("scenario=u_trap scenario.n_obstacles=0", "scenario.n_obstacles must be >= 1"),
     ("scenario=u_trap scenario.cluster_size=0", "scenario.cluster_size must be > 0"),

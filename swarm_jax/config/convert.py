@@ -168,7 +168,15 @@ def scenarios(cfg, dtype=None) -> S.Scenario:
             scn = dataclasses.replace(scn, target_vx=v[0], target_vy=v[1])
         batch = jax.tree_util.tree_map(lambda x: jnp.repeat(x[None], d["count"], 0), scn)
     elif family in S.FAMILIES:
-        batch = S.make_batch(scenario_spec(cfg), d["seed"], d["count"])
+        spec = scenario_spec(cfg)
+        # the layout is drawn around the centre: one far out of the float range is refused by
+        # name here, before the family's generator is compiled (the built coordinates are
+        # checked again below, for what the offsets add)
+        try:
+            S.check_coordinates("scenario.center", spec.center, dtype or jnp.float32)
+        except SwarmJaxError as e:
+            raise ConfigError(str(e)) from None
+        batch = S.make_batch(spec, d["seed"], d["count"])
     elif family in MP.MAP_FAMILIES:
         spec = map_spec(cfg)
         try:

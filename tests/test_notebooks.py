@@ -18,7 +18,7 @@ from nbclient import NotebookClient
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 
 #: Figures each notebook must render (one per plotting cell).
-EXPECTED_FIGURES = {"sensitivity_maps.ipynb": 8, "paper_reproduction.ipynb": 6}
+EXPECTED_FIGURES = {"sensitivity_maps.ipynb": 10, "paper_reproduction.ipynb": 6}
 
 
 @pytest.fixture(scope="module")

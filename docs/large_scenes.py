@@ -50,9 +50,8 @@ def draw_maps(summary: pd.DataFrame, path: Path) -> None:
         for row, (metric, lim) in enumerate(MAP_METRICS):
             # one colour range per metric over both readings, so that the columns compare
             lo, hi = lim or (summary[metric].min(), summary[metric].max())
-            kw = {"vmin": lo, "vmax": hi}
-            plot_map(part, "gains.c1", "gains.c2", metric, axes[row, col],
-                     title=f"reading: {reading} (mean over scenes and k_2j)", **kw)
+            plot_map(part, "gains.c1", "gains.c2", metric, axes[row, col], vmin=lo, vmax=hi,
+                     title=f"reading: {reading} (mean over scenes and k_2j)")
     fig.suptitle("sweep=large_scenes: 64 robots, two forests and two mazes, 600 s", fontsize=12)
     fig.tight_layout()
     fig.savefig(path)

@@ -36,6 +36,7 @@ from swarm_jax.sweep import (
     run_study,
     study_lock,
 )
+from swarm_jax.sweep.layout import balanced_rows
 
 C.register_sweep_configs()
 TINY = ["sweep=ci_smoke", "sim.n_steps=300", "sim.metric_every=10"]
@@ -450,7 +451,8 @@ def test_any_interruption_ends_in_a_refusal_or_the_uninterrupted_table(
     rng = random.Random(seed)
     count, chunk = 1 + seed % 3, rng.choice([3, 4, 5, 7, 9, 16])
     root = tmp_path / "multi"
-    layouts = [Layout(("default",), N, chunk, i, count) for i in range(count)]
+    # the layout the engine makes of the chunk size asked for (balanced chunks)
+    layouts = [Layout(("default",), N, balanced_rows(chunk, N), i, count) for i in range(count)]
     dirs = [root / f"shard{i}of{count}" for i in range(count)]
     plans = [_kill_plan(rng, len(lay.chunks())) for lay in layouts]
     if not any(how.startswith("kill") for _, how, _ in plans):  # a real SIGKILL in each trial
@@ -488,7 +490,7 @@ def test_any_interruption_ends_in_a_refusal_or_the_uninterrupted_table(
         _run(study, d, c, i, count, log=logs.append)
         assert stale == any("stale lock" in line for line in logs), logs
         final_chunks.add(c)
-        again = Layout(("default",), N, c, i, count)
+        again = Layout(("default",), N, balanced_rows(c, N), i, count)
         if again.chunks():
             assert _refused_or_equal(d, _rows(reference, _shard_variants(again)))
 

@@ -78,6 +78,45 @@ def test_chunk_size_changes_no_result(tmp_path):
     pd.testing.assert_frame_equal(a, b, check_exact=True)  # bit for bit
 
 
+def test_balanced_rows_use_as_many_chunks_as_asked_and_no_more_rows():
+    from swarm_jax.sweep.layout import balanced_rows
+
+    assert balanced_rows(2048, 6912) == 1728  # the default study: 4 chunks of 1 728
+    assert balanced_rows(8, 28) == 7 and balanced_rows(4, 28) == 4 and balanced_rows(64, 28) == 28
+    for req in range(1, 40):
+        for n in range(1, 90):
+            rows = balanced_rows(req, n)
+            assert rows <= req and -(-n // rows) == -(-n // req), (req, n)
+            assert rows * (-(-n // rows)) - n < -(-n // req), (req, n)  # padding < a row a chunk
+
+
+def test_chunks_are_balanced_and_a_directory_of_unbalanced_chunks_resumes(tmp_path,
+                                                                         monkeypatch):
+    """28 variants asked in chunks of 8 run as 4 chunks of 7; a directory written before
+    chunks were balanced (4 chunks of 8, 8, 8, 4; no ``requested_chunk_size``) resumes with its
+    own layout, and its table is the balanced run's, bit for bit."""
+    manifest, balanced = _run(tmp_path / "balanced", 8)
+    assert manifest["execution"]["chunk_size"] == 7
+    assert manifest["execution"]["requested_chunk_size"] == 8
+    assert sorted(c["rows"] for c in manifest["chunks"].values()) == [7, 7, 7, 7]
+
+    old = tmp_path / "old"
+    with monkeypatch.context() as m:
+        m.setattr(SW.engine, "balanced_rows", lambda requested, n: requested)
+        manifest, _ = _run(old, 8)
+    assert sorted(c["rows"] for c in manifest["chunks"].values()) == [4, 8, 8, 8]
+    del manifest["execution"]["requested_chunk_size"]
+    gone = sorted(manifest["chunks"])[1]
+    del manifest["chunks"][gone]
+    (old / "chunks" / gone).unlink()
+    manifest["complete"] = False
+    SW.write_manifest(old, manifest)
+    manifest, resumed = _run(old, 8)
+    assert manifest["complete"] and manifest["execution"]["chunk_size"] == 8
+    assert sorted(c["rows"] for c in manifest["chunks"].values()) == [4, 8, 8, 8]
+    pd.testing.assert_frame_equal(resumed, balanced, check_exact=True)
+
+
 def test_one_compilation_for_all_chunks(tmp_path, caplog):
     SW.program._chunk_program.cache_clear()  # a program kept from an earlier test would not compile
     jax.config.update("jax_log_compiles", True)

@@ -19,7 +19,8 @@ sim:
   dtype: float32
 
 execution:
-  chunk_size: 2048     # variants per compiled call (changes no result)
+  chunk_size: 2048     # the most variants per compiled call: a reading's variants run in as few
+                       # chunks as that allows, of equal size (changes no result)
   # the host CPU is split into this many JAX devices and each chunk is sharded over them:
   # by default one per core this process may use (${swarm_jax.cores:}); 0: JAX's own count
   # (one device). Only the CPU backend reads it; on a GPU the chunk is sharded over the GPUs.

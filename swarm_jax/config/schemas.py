@@ -226,7 +226,7 @@ class StudyConfig:
 class ExecutionConfig:
     """How to run; changes no number."""
 
-    chunk_size: int = 2048  # variants per compiled call
+    chunk_size: int = 2048  # the most variants per compiled call (chunks are balanced)
     cpu_devices: int = 0  # >0: split the host CPU into this many JAX devices; 0: as found
     progress: bool = True
     # directory of JAX's persistent compilation cache ("" : off): a rerun, a resumed run or

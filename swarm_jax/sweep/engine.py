@@ -31,7 +31,7 @@ from swarm_jax.sweep.files import (
     parquet_bytes,
     sha256,
 )
-from swarm_jax.sweep.layout import Layout, chunk_name, verify_shard
+from swarm_jax.sweep.layout import Layout, balanced_rows, chunk_name, verify_shard
 from swarm_jax.sweep.lock import study_lock
 from swarm_jax.sweep.manifest import read_manifest, write_manifest
 from swarm_jax.sweep.program import _chunk_program, _neighbour_sim
@@ -104,7 +104,10 @@ def _refuse_other(manifest: dict, study: Study, execution: Execution, n_points: 
             f"{out_dir} holds another study ({manifest['study']!r}, id "
             f"{manifest['study_id']}); this one is {study.name!r} (id {study.study_id}). "
             "Use a new directory (hydra.run.dir=...).")
-    old = (manifest["execution"]["chunk_size"], manifest["shard"])
+    # the chunk size asked for (a manifest written before chunks were balanced records only
+    # the one it ran with, which was the one asked for)
+    ex = manifest["execution"]
+    old = (ex.get("requested_chunk_size", ex["chunk_size"]), manifest["shard"])
     new = (execution.chunk_size, {"index": execution.shard_index,
                                   "count": execution.shard_count})
     if old != new:
@@ -150,14 +153,8 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
     too_large = study_size_problem(n_points, n_s, len(study.readings))
     if too_large:
         raise StudyError(f"study {study.name}: {too_large}; narrow the space or split it")
-    C = execution.chunk_size
     devices = tuple(jax.local_devices())
     n_dev = len(devices)
-    # every device gets whole lane blocks (swarm_jax.rollout.LANES) on the lane layout: the
-    # same compiled loops for every chunk size and device count, hence the same bits for every
-    # variant; one variant at a time (large scenes, swarm_jax.rollout.layout) pads nothing
-    L = study.scenarios.lanes
-    C_pad = math.ceil(C / (n_dev * L)) * n_dev * L
     with study_lock(out_dir, log):
         manifest = read_manifest(out_dir)
         if manifest is not None:
@@ -166,7 +163,8 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
             manifest = {
                 "study": study.name, "study_id": study.study_id, "definition": study.definition,
                 "shard": {"index": execution.shard_index, "count": execution.shard_count},
-                "execution": {"chunk_size": C, "devices": n_dev},
+                "execution": {"chunk_size": balanced_rows(execution.chunk_size, n_var),
+                              "requested_chunk_size": execution.chunk_size, "devices": n_dev},
                 "points": report, "n_points": n_points, "n_scenarios": n_s,
                 "readings": [r.name for r in study.readings],
                 "limits": {r.name: study.limits(r) for r in study.readings},
@@ -175,6 +173,13 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
             }
         layout = Layout.of(manifest)
         mine = layout.chunks()
+        C = layout.chunk_size
+        # every device gets whole lane blocks (swarm_jax.rollout.LANES) on the lane layout:
+        # the same compiled loops for every chunk size and device count, hence the same bits
+        # for every variant; one variant at a time (large scenes, swarm_jax.rollout.layout)
+        # pads nothing
+        L = study.scenarios.lanes
+        C_pad = math.ceil(C / (n_dev * L)) * n_dev * L
         # chunks recorded and present must still be sound (checksum, table, ids): damage is
         # refused, not silently redone; chunks not recorded or gone are computed
         _, todo = verify_shard(out_dir, manifest)
@@ -196,7 +201,8 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
             f"{report['infeasible']} infeasible points left out; shard "
             f"{execution.shard_index + 1}/{execution.shard_count}: {len(mine)} chunks, "
             f"{len(mine) - len(todo)} already done, {n_dev} device(s); {study.sim.n_steps} "
-            f"steps each; {len({r for r, _ in todo})} program(s) to compile")
+            f"steps each; {len({study.readings[r].model for r, _ in todo})} program(s) to "
+            "compile")
         _compute(study, out_dir, manifest, points, todo, C, C_pad, devices, execution.progress)
 
         _, missing = verify_shard(out_dir, manifest)
@@ -226,6 +232,9 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     t_wall = time.perf_counter()
     n_written = 0
     timing["overflow_reruns"] = 0
+    # readings that differ in parameters only (limits=paper and limits=none) run one program:
+    # compiled once, here, by its static reading and options
+    programs: dict[tuple, Callable] = {}
     for r in sorted({r for r, _ in todo}):
         rd = study.readings[r]
         base = as_arrays(study.reading_params[r], dtype)
@@ -233,16 +242,18 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
         sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
         fn, _, bat = _chunk_program(rd.model, sim, tuple(points), devices, study.controller,
                                     study.scenarios.batching)
-        idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
-        t0 = time.perf_counter()
-        if bar is not None:  # the bar says why it stands still
-            bar.set_postfix_str(f"compiling reading {rd.name}")
-        with compile_clock() as clock:  # compiled, or read back from the persistent cache
-            compiled = fn.lower(base, pts, study.scenarios.batch, idx0, idx0,
-                                study.own).compile()
-        timing["compile_seconds"] += time.perf_counter() - t0
-        timing["programs"] += 1
-        timing["programs_from_compilation_cache"] += clock.cached > 0
+        if (rd.model, sim) not in programs:
+            idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
+            t0 = time.perf_counter()
+            if bar is not None:  # the bar says why it stands still
+                bar.set_postfix_str(f"compiling reading {rd.name}")
+            with compile_clock() as clock:  # compiled, or read back from the persistent cache
+                programs[rd.model, sim] = fn.lower(base, pts, study.scenarios.batch, idx0, idx0,
+                                                   study.own).compile()
+            timing["compile_seconds"] += time.perf_counter() - t0
+            timing["programs"] += 1
+            timing["programs_from_compilation_cache"] += clock.cached > 0
+        compiled = programs[rd.model, sim]
         if bar is not None:
             bar.set_postfix_str(f"reading {rd.name}")
         for rr, k in todo:

@@ -20,13 +20,25 @@ def chunk_name(reading: int, chunk: int) -> str:
     return f"r{reading:03d}_c{chunk:05d}.parquet"
 
 
+def balanced_rows(requested: int, n: int) -> int:
+    """Variants per chunk for ``n`` variants of a reading and at most ``requested`` per chunk
+    (``execution.chunk_size``): as many chunks as ``requested`` needs, ``ceil(n / requested)``,
+    as equal as they can be. Every chunk runs at one compiled size, so with ``requested``
+    itself the last chunk would be mostly padding (6 912 variants in chunks of 2 048: 8 192
+    computed; balanced, 1 728 a chunk: 6 912, padded to whole lane blocks per device).
+    Depends on the study and the request only, not on the devices: a resume on other devices
+    keeps the layout."""
+    return math.ceil(n / math.ceil(n / requested))
+
+
 @dataclass(frozen=True)
 class Layout:
     """Which variants each chunk holds and which chunks a shard takes.
 
     Chunk ``k`` of reading ``r`` holds variants ``[k C, min((k + 1) C, n))`` of that reading
-    (``n = n_points * n_scenarios``); shard ``i`` of ``count`` takes every ``count``-th chunk
-    of the list ``(r, k)`` ordered by reading, then chunk.
+    (``n = n_points * n_scenarios``; ``C`` the manifest's ``execution.chunk_size``, the
+    :func:`balanced_rows` of the request); shard ``i`` of ``count`` takes every ``count``-th
+    chunk of the list ``(r, k)`` ordered by reading, then chunk.
     """
 
     readings: tuple[str, ...]

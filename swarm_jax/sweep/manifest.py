@@ -31,8 +31,12 @@ def _check_manifest(m, path: Path) -> dict:
     count, index = need(shard, "count", int, "shard."), need(shard, "index", int, "shard.")
     if count < 1 or not 0 <= index < count:
         raise _damaged(path, f"shard index {index} of count {count}")
-    if need(need(m, "execution", dict), "chunk_size", int, "execution.") < 1:
+    ex = need(m, "execution", dict)
+    if need(ex, "chunk_size", int, "execution.") < 1:
         raise _damaged(path, "execution.chunk_size < 1")
+    if "requested_chunk_size" in ex and (
+            need(ex, "requested_chunk_size", int, "execution.") < ex["chunk_size"]):
+        raise _damaged(path, "execution.requested_chunk_size < execution.chunk_size")
     if need(m, "n_points", int) < 1 or need(m, "n_scenarios", int) < 1:
         raise _damaged(path, "n_points and n_scenarios must be >= 1")
     readings = need(m, "readings", list)

@@ -62,15 +62,15 @@ def pinned(batch: int, steps: int, rounds: int) -> dict:
 def side_by_side(batch: int, steps: int, rounds: int) -> dict:
     import jax
     import numpy as np
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    from benchmarks.jax_bench import _shard
 
     devs = jax.devices()
-    if len(devs) < 2:
+    if len(devs) != 2:
         raise SystemExit(f"needs two CPU devices, JAX started with {len(devs)}")
     params, scn = _inputs(batch)
     one = jax.device_put((params, scn), devs[0])
-    split = NamedSharding(Mesh(np.array(devs[:2]), ("batch",)), PartitionSpec("batch"))
-    two = jax.device_put((params, scn), split)
+    two = _shard((params, scn), batch)  # split along the batch, as jax_bench's two-device runs
     fn = _program(batch, steps)
     progs, compile_s = {}, {}
     for name, args in (("one", one), ("two", two)):

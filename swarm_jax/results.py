@@ -39,6 +39,7 @@ from swarm_jax.sweep import (
 from swarm_jax.sweep import (
     PartialStudyWarning as PartialStudyWarning,  # re-exported: results.load warns with it
 )
+from swarm_jax.sweep.layout import asked_chunk_size
 
 #: What a user tunes for: reached the target with no collision and a finite state.
 SUCCESS = "success"
@@ -90,12 +91,8 @@ def merge_shards(path: Path, write: bool = True, allow_partial: bool = False) ->
         raise StudyError(f"{path}: shards of different studies cannot be merged: {found}")
     layouts = {d: Layout.of(m) for d, m in manifests.items()}
     if len({lay.signature() for lay in layouts.values()}) > 1:
-        def asked(d):  # the execution.chunk_size the shard was run with
-            ex = manifests[d]["execution"]
-            return ex.get("requested_chunk_size", ex["chunk_size"])
-
         found = "; ".join(f"{d.name}: shard {lay.shard_index} of {lay.shard_count}, chunk_size "
-                          f"{asked(d)}, {lay.n_per_reading} variants x "
+                          f"{asked_chunk_size(manifests[d])}, {lay.n_per_reading} variants x "
                           f"{len(lay.readings)} readings" for d, lay in layouts.items())
         raise StudyError(f"{path}: shards of different layouts cannot be merged ({found}); "
                          "every shard needs the same shard.count and execution.chunk_size")

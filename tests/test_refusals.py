@@ -1036,7 +1036,9 @@ def cli_results(tmp_path_factory):
         if app not in HYDRA_APPS:
             assert not env  # (no argparse case sets its environment)
             out[name] = _argparse_app(APPS[app], args, cwd=tmp)
-    out.update({name: (p.wait(timeout=300), *p.communicate()) for name, p in procs.items()})
+    for name, p in procs.items():
+        stdout, stderr = p.communicate(timeout=300)  # read while it runs: a full pipe blocks
+        out[name] = (p.returncode, stdout, stderr)
     return str(tmp), out
 
 

@@ -246,7 +246,11 @@ def refused_runs(tmp_path_factory):
         [sys.executable, "-m", "swarm_jax.cli.sweep", *TINY, *args, f"hydra.run.dir={d}"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for m, (d, args) in
         runs.items()}
-    return {m: (runs[m][0], p.wait(timeout=300), *p.communicate()) for m, p in procs.items()}
+    done = {}
+    for m, p in procs.items():
+        out, err = p.communicate(timeout=300)  # read while it runs: a full pipe cannot block it
+        done[m] = (runs[m][0], p.returncode, out, err)
+    return done
 
 
 @pytest.mark.parametrize("message", list(BAD_STUDIES), ids=list(BAD_STUDIES.values()))

@@ -31,7 +31,13 @@ from swarm_jax.sweep.files import (
     parquet_bytes,
     sha256,
 )
-from swarm_jax.sweep.layout import Layout, balanced_rows, chunk_name, verify_shard
+from swarm_jax.sweep.layout import (
+    Layout,
+    asked_chunk_size,
+    balanced_rows,
+    chunk_name,
+    verify_shard,
+)
 from swarm_jax.sweep.lock import study_lock
 from swarm_jax.sweep.manifest import read_manifest, write_manifest
 from swarm_jax.sweep.program import _chunk_program, _neighbour_sim
@@ -104,10 +110,7 @@ def _refuse_other(manifest: dict, study: Study, execution: Execution, n_points: 
             f"{out_dir} holds another study ({manifest['study']!r}, id "
             f"{manifest['study_id']}); this one is {study.name!r} (id {study.study_id}). "
             "Use a new directory (hydra.run.dir=...).")
-    # the chunk size asked for (a manifest written before chunks were balanced records only
-    # the one it ran with, which was the one asked for)
-    ex = manifest["execution"]
-    old = (ex.get("requested_chunk_size", ex["chunk_size"]), manifest["shard"])
+    old = (asked_chunk_size(manifest), manifest["shard"])
     new = (execution.chunk_size, {"index": execution.shard_index,
                                   "count": execution.shard_count})
     if old != new:

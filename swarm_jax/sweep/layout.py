@@ -31,6 +31,14 @@ def balanced_rows(requested: int, n: int) -> int:
     return math.ceil(n / math.ceil(n / requested))
 
 
+def asked_chunk_size(manifest: dict) -> int:
+    """The ``execution.chunk_size`` a study directory was run with (what a resume or a merge
+    is compared with). A manifest written before chunks were balanced records only the size
+    it ran with, which was the one asked for."""
+    ex = manifest["execution"]
+    return ex.get("requested_chunk_size", ex["chunk_size"])
+
+
 @dataclass(frozen=True)
 class Layout:
     """Which variants each chunk holds and which chunks a shard takes.

@@ -48,6 +48,11 @@ def test_swarm_sim_writes_metrics_and_figures(tmp_path):
     assert shown == format_metric("min_pair_distance", record["metrics"]["min_pair_distance"])
     assert len(shown) <= 5  # 3 significant digits, the file keeps them all
     assert "INFO" not in r.stdout + r.stderr and "[20" not in r.stdout
+    # the process ends at once when done (cli.end_process): its last line and the whole log
+    # of the run are still written
+    assert lines[-1] == f"outputs in {tmp_path}"
+    log_lines = (tmp_path / "sim.log").read_text().splitlines()
+    assert "wrote trajectory.nc, trajectory.png, distances.png, animation.gif in" in log_lines[-1]
 
 
 @pytest.mark.parametrize("override, message", [

@@ -101,3 +101,32 @@ def test_console_lines_plain_for_swarm_jax_named_for_others():
     assert line("swarm_jax.sweep", logging.WARNING, "incomplete") == "warning: incomplete"
     assert line("jax._src.xla_bridge", logging.WARNING, "no GPU") == (
         "warning: no GPU (jax._src.xla_bridge)")
+
+
+_END = """
+import atexit, sys, threading, time
+from swarm_jax.cli import end_process
+atexit.register(lambda: print("atexit ran", flush=False))
+print("line", end=" ")
+sys.stderr.write("err")
+if sys.argv[1] == "thread":  # a thread still at work: the exit waits for it, as a normal one
+    threading.Thread(target=lambda: (time.sleep(0.3), print("thread done"))).start()
+end_process(int(sys.argv[2]))
+print("not reached")
+"""
+
+
+@pytest.mark.parametrize("case, status", [("plain", 0), ("plain", 3), ("thread", 4)])
+def test_end_process_runs_atexit_flushes_and_keeps_the_status(case, status):
+    """A command ends at once when done (``cli.end_process``, the console scripts' end): the
+    atexit functions run, what was printed is written, the status is the command's; with a
+    thread still running the exit is the normal one, which waits for it."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", _END, case, str(status)], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == status
+    assert r.stderr == "err"
+    expect = {"plain": "line atexit ran\n", "thread": "line thread done\natexit ran\n"}[case]
+    assert r.stdout == expect

@@ -1,16 +1,22 @@
 """Command-line apps: ``swarm-sim``, ``swarm-sweep``, ``swarm-search`` (Hydra apps on the
 packaged configs, :data:`swarm_jax.config.CONFIG_PATH`), ``swarm-sweep-merge`` and
-``swarm-report`` (argparse). Every one answers ``--version`` with the package version."""
+``swarm-report`` (argparse). Every one answers ``--version`` with the package version.
+
+Each command's console script is :func:`command` of its ``main``: the same function, and a
+process that ends as soon as it is done (:func:`end_process`)."""
 
 from __future__ import annotations
 
 import argparse
+import atexit
 import functools
+import importlib
 import logging
 import os
 import platform
 import re
 import sys
+import threading
 from importlib import metadata
 
 from swarm_jax.errors import SwarmJaxError
@@ -263,3 +269,61 @@ def add_version_flag(parser: argparse.ArgumentParser, prog: str) -> None:
 def help_text(doc: str) -> str:
     """A module docstring as argparse help: reST literals (````x````) shown as plain text."""
     return doc.replace("``", "")
+
+
+def import_in_background(module: str) -> threading.Thread:
+    """Start importing ``module`` in a daemon thread, for a command that will need it later
+    and has time to spare meanwhile (its programs loading and running). An ``import`` of it
+    in the main thread waits for this one to finish (Python's import lock); if this one
+    fails, that import raises the error itself, so here it is dropped."""
+
+    def load():
+        try:
+            importlib.import_module(module)
+        except BaseException:  # noqa: BLE001 -- the main thread's own import reports it
+            pass
+
+    thread = threading.Thread(target=load, name=f"import {module}", daemon=True)
+    thread.start()
+    return thread
+
+
+def end_process(status=None):
+    """End the process with ``status`` (``None``: 0), skipping the interpreter's teardown.
+
+    A command that has run JAX spends most of a second after its last line tearing down its
+    modules and objects (1 700 modules, the XLA client), a seventh of a ``swarm-sim`` run on
+    a warm compilation cache; nothing of it reaches the user. What a normal exit does for the
+    user is kept: the ``atexit`` functions run (logging's flush of the run's log file, a
+    coverage tool's data), then the standard streams are flushed and the process exits.
+    Where a normal exit would do more (a thread other than the main one still to be joined,
+    a status that is not an int), the exit is the normal one."""
+    code = 0 if status is None else status
+    others = [t for t in threading.enumerate()
+              if t is not threading.main_thread() and t.is_alive() and not t.daemon]
+    if not isinstance(code, int) or others:
+        sys.exit(status)
+    try:
+        # the functions registered with atexit, as a normal exit runs them (there is no
+        # public name for it; without it, os._exit would skip them)
+        getattr(atexit, "_run_exitfuncs", lambda: None)()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # closed or gone: nothing left to write to
+                pass
+        os._exit(code)
+
+
+def command(main):
+    """The console script of a command's ``main``: ``main()`` (with ``sys.argv``), then the
+    process ends with its status (:func:`end_process`). An exception, ``sys.exit`` included
+    (a refusal's status 2), ends it the normal way. ``main`` itself stays a function that
+    returns, for callers in Python (tests call the argparse commands' ``main(argv)``)."""
+
+    @functools.wraps(main)
+    def script():
+        end_process(main())
+
+    return script

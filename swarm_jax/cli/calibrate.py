@@ -29,7 +29,7 @@ from omegaconf import DictConfig
 from swarm_jax import config as C
 from swarm_jax import files
 from swarm_jax import names as N
-from swarm_jax.cli import hydra_app, log
+from swarm_jax.cli import command, hydra_app, log
 
 C.register_calibrate_configs()
 
@@ -227,5 +227,8 @@ def main(cfg: DictConfig) -> None:
     run(cfg, Path(HydraConfig.get().runtime.output_dir))
 
 
+#: The ``swarm-calibrate`` console script: ``main``, then the process ends (cli.end_process).
+script = command(main)
+
 if __name__ == "__main__":
-    main()
+    script()

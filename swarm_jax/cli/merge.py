@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from swarm_jax.cli import add_version_flag, help_text
+from swarm_jax.cli import add_version_flag, command, help_text
 from swarm_jax.errors import SwarmJaxError
 
 
@@ -40,5 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+#: The ``swarm-sweep-merge`` console script: ``main``, then the process ends (cli.end_process).
+script = command(main)
+
 if __name__ == "__main__":
-    sys.exit(main())
+    script()

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from swarm_jax import files
-from swarm_jax.cli import add_version_flag, help_text, quiet_jax
+from swarm_jax.cli import add_version_flag, command, help_text, quiet_jax
 from swarm_jax.errors import SwarmJaxError
 
 #: Trajectory sample interval of a replayed sweep variant, in steps (swarm-sim's default);
@@ -489,5 +489,8 @@ def _run(args) -> int:
     return status
 
 
+#: The ``swarm-replay`` console script: ``main``, then the process ends (cli.end_process).
+script = command(main)
+
 if __name__ == "__main__":
-    sys.exit(main())
+    script()

@@ -14,7 +14,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from swarm_jax.cli import add_version_flag, help_text
+from swarm_jax.cli import add_version_flag, command, help_text
 from swarm_jax.errors import SwarmJaxError
 
 
@@ -62,5 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+#: The ``swarm-report`` console script: ``main``, then the process ends (cli.end_process).
+script = command(main)
+
 if __name__ == "__main__":
-    sys.exit(main())
+    script()

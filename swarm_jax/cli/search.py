@@ -27,7 +27,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from swarm_jax import files, names
-from swarm_jax.cli import hydra_app, log
+from swarm_jax.cli import command, hydra_app, log
 from swarm_jax.params import flat_params
 from swarm_jax.search import config as SC
 
@@ -198,5 +198,8 @@ def main(cfg: DictConfig) -> float:
     return float(summary["best"]["objective"])
 
 
+#: The ``swarm-search`` console script: ``main``, then the process ends (cli.end_process).
+script = command(main)
+
 if __name__ == "__main__":
-    main()
+    script()

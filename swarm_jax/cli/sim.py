@@ -19,7 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from swarm_jax import config as C
 from swarm_jax import files, store
-from swarm_jax.cli import hydra_app, log
+from swarm_jax.cli import command, hydra_app, import_in_background, log
 from swarm_jax.compilation_cache import use_default as use_default_compilation_cache
 from swarm_jax.params import flat_params, limits_name
 from swarm_jax.rollout import simulate
@@ -108,6 +108,10 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
     from swarm_jax.cli.terminal import SimulatedTime, compile_clock
 
     built = C.build(cfg)
+    if built.sim.record_every > 0:
+        # the figures' library (Matplotlib: most of a second to import) is imported while
+        # the run's programs load and run, which leave a core to spare
+        import_in_background("swarm_jax.plots")
     n = batch_size(built.scenarios)
     idx = cfg.scenario.index
     if not 0 <= idx < n:
@@ -217,5 +221,8 @@ def print_metrics(record: dict) -> None:
     print("\n".join(metric_lines(m)), flush=True)
 
 
+#: The ``swarm-sim`` console script: ``main``, then the process ends (cli.end_process).
+script = command(main)
+
 if __name__ == "__main__":
-    main()
+    script()

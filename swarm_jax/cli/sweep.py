@@ -22,7 +22,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from swarm_jax import config as C
-from swarm_jax.cli import hydra_app, log
+from swarm_jax.cli import command, hydra_app, log
 
 C.register_sweep_configs()
 
@@ -121,5 +121,8 @@ def main(cfg: DictConfig) -> None:
     run(cfg, Path(HydraConfig.get().runtime.output_dir))
 
 
+#: The ``swarm-sweep`` console script: ``main``, then the process ends (cli.end_process).
+script = command(main)
+
 if __name__ == "__main__":
-    main()
+    script()

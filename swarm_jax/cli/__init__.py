@@ -271,19 +271,20 @@ def help_text(doc: str) -> str:
     return doc.replace("``", "")
 
 
-def import_in_background(module: str) -> threading.Thread:
-    """Start importing ``module`` in a daemon thread, for a command that will need it later
-    and has time to spare meanwhile (its programs loading and running). An ``import`` of it
-    in the main thread waits for this one to finish (Python's import lock); if this one
-    fails, that import raises the error itself, so here it is dropped."""
+def import_in_background(*modules: str) -> threading.Thread:
+    """Start importing ``modules`` (in this order) in a daemon thread, for a command that will
+    need them later and has time to spare meanwhile (its programs loading and running). An
+    ``import`` of one in the main thread waits for this one to finish it (Python's import
+    lock); if one fails here, that import raises the error itself, so here it is dropped."""
 
     def load():
-        try:
-            importlib.import_module(module)
-        except BaseException:  # noqa: BLE001 -- the main thread's own import reports it
-            pass
+        for module in modules:
+            try:
+                importlib.import_module(module)
+            except BaseException:  # noqa: BLE001 -- the main thread's own import reports it
+                pass
 
-    thread = threading.Thread(target=load, name=f"import {module}", daemon=True)
+    thread = threading.Thread(target=load, name="import " + ", ".join(modules), daemon=True)
     thread.start()
     return thread
 

@@ -109,9 +109,9 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
 
     built = C.build(cfg)
     if built.sim.record_every > 0:
-        # the figures' library (Matplotlib: most of a second to import) is imported while
-        # the run's programs load and run, which leave a core to spare
-        import_in_background("swarm_jax.plots")
+        # what the stored run and the figures need (xarray, Matplotlib: about a second to
+        # import) is imported while the run's programs load and run, which leave a core spare
+        import_in_background("xarray", "scipy.io", "swarm_jax.plots")
     n = batch_size(built.scenarios)
     idx = cfg.scenario.index
     if not 0 <= idx < n:

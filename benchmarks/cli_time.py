@@ -1,0 +1,96 @@
+"""How long an interactive ``swarm-sim`` takes once its programs are in the compilation cache,
+against ``swarm-sim --version`` (starting Python and importing the command: the floor).
+
+    python -m benchmarks.cli_time [--rounds 5] [--base REV] [-- OVERRIDE ...]
+
+A fresh compilation cache (a temporary ``SWARM_JAX_COMPILATION_CACHE``) is filled by one run
+first; then ``--version`` and the run alternate ``--rounds`` times, each a new process
+(``python -m swarm_jax.cli.sim``, this tree's code), so that slow phases of a shared machine
+hit both. Prints every round, the median wall times and their ratio, and the parts of the run
+it says itself (``done in``: loading and running its programs; ``wrote ... in``: the stored
+run and the figures). ``--base REV`` times a revision extracted with ``git archive`` in the
+same alternation (base run, this tree's run), with its own cache.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _timed(cmd: list[str], env: dict) -> tuple[float, str]:
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    wall = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stderr[-2000:]}")
+    return wall, r.stdout
+
+
+def _parts(stdout: str) -> str:
+    done = re.search(r"done in ([\d.]+) s", stdout)
+    wrote = re.search(r"wrote .* in ([\d.]+) s", stdout)
+    return (f"run {done.group(1) if done else '?'} s, outputs {wrote.group(1) if wrote else '?'}"
+            " s")
+
+
+def _env(tree: Path, cache: Path) -> dict:
+    env = {**os.environ, "SWARM_JAX_COMPILATION_CACHE": str(cache)}
+    env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
+    return env
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--base", help="a git revision to time beside this tree")
+    ap.add_argument("overrides", nargs="*", help="swarm-sim overrides (after --)")
+    a = ap.parse_args(argv)
+    if a.rounds < 1:
+        ap.error("--rounds must be >= 1")
+    with tempfile.TemporaryDirectory(prefix="swarm_jax_cli_time_") as tmp:
+        tmp = Path(tmp)
+        trees = {"this tree": ROOT}
+        if a.base:
+            base = tmp / "base"
+            base.mkdir()
+            archive = subprocess.run(["git", "-C", str(ROOT), "archive", a.base],
+                                     capture_output=True, check=True).stdout
+            subprocess.run(["tar", "-x", "-C", str(base)], input=archive, check=True)
+            trees = {f"base {a.base}": base, **trees}
+        envs = {name: _env(tree, tmp / f"cache{i}") for i, (name, tree) in
+                enumerate(trees.items())}
+        sim = [sys.executable, "-m", "swarm_jax.cli.sim"]
+        for name, env in envs.items():  # fill each cache
+            wall, _ = _timed([*sim, f"hydra.run.dir={tmp / 'fill'}", *a.overrides], env)
+            print(f"{name}: first run (compiling into a fresh cache) {wall:.2f} s", flush=True)
+        walls = {"--version": [], **{name: [] for name in envs}}
+        last = envs["this tree"]
+        for r in range(a.rounds):
+            load = os.getloadavg()[0]
+            w, _ = _timed([*sim, "--version"], last)
+            walls["--version"].append(w)
+            line = [f"round {r + 1} (load {load:.1f}): --version {w:.2f} s"]
+            for name, env in envs.items():
+                w, out = _timed([*sim, f"hydra.run.dir={tmp / f'run{r}'}", *a.overrides], env)
+                walls[name].append(w)
+                line.append(f"{name} {w:.2f} s ({_parts(out)})")
+            print("; ".join(line), flush=True)
+        med = {k: statistics.median(v) for k, v in walls.items()}
+        print("median wall: " + ", ".join(f"{k} {v:.2f} s" for k, v in med.items()))
+        for name in envs:
+            print(f"{name}: a second identical swarm-sim {med[name]:.2f} s = "
+                  f"{med[name] / med['--version']:.2f}x swarm-sim --version")
+
+
+if __name__ == "__main__":
+    main()

@@ -108,10 +108,6 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
     from swarm_jax.cli.terminal import SimulatedTime, compile_clock
 
     built = C.build(cfg)
-    if built.sim.record_every > 0:
-        # what the stored run and the figures need (xarray, Matplotlib: about a second to
-        # import) is imported while the run's programs load and run, which leave a core spare
-        import_in_background("xarray", "scipy.io", "swarm_jax.plots")
     n = batch_size(built.scenarios)
     idx = cfg.scenario.index
     if not 0 <= idx < n:
@@ -127,6 +123,11 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
     try:
         with compile_clock() as clock:
             metrics, traj = simulate(built.params, scn, built.model, built.sim, progress=bar)
+            if traj is not None:
+                # what the stored run and the figures need (xarray, Matplotlib: about a
+                # second to import) is imported while the run runs (JAX dispatches it and
+                # returns; importing earlier would slow the tracing, which holds Python)
+                import_in_background("xarray", "scipy.io", "swarm_jax.plots")
             jax.block_until_ready(metrics)
     finally:
         if bar is not None:

@@ -1,5 +1,6 @@
 """Search: objectives, Pareto front, strategies on a tiny problem, refusals, the CLI outputs."""
 
+import dataclasses
 import importlib.util
 import subprocess
 import sys
@@ -119,6 +120,15 @@ def test_population_in_one_call_equals_single_rollouts(problem):
     (Strategy("es_grad", population=1, directions=4, sigma=0.1), 24),
 ])
 def test_strategies_spend_budget_on_feasible_points(problem, strategy, budget):
+    if strategy.name == "optax":
+        # its forward-mode gradient program is its own (no other test runs it) and compiles in
+        # a time that grows steeply with robots x obstacles: the same two scenes cut to their
+        # first 4 obstacles compile it in about 10 s instead of 24 s. What is tested (the budget
+        # spent on feasible points, c1 < c2 held, the descent iterated) does not need the trap.
+        scn = problem.scenarios
+        problem = dataclasses.replace(problem, scenarios=dataclasses.replace(scn, **{
+            f: getattr(scn, f)[:, :4] for f in ("obstacle_x", "obstacle_y", "obstacle_vx",
+                                                "obstacle_vy", "obstacle_mask", "rotation_dir")}))
     hist = run_search(problem, strategy, budget)
     df = hist.frame()
     assert strategy.min_budget(2) <= hist.evaluations <= budget

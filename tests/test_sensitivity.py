@@ -8,7 +8,7 @@ import pytest
 
 from swarm_jax import scenarios as S
 from swarm_jax.params import DEFAULT_MODEL, Params, SimOptions, as_arrays, replace_flat
-from swarm_jax.search.surrogates import make_evaluate
+from swarm_jax.search.surrogates import DIFFERENTIABLE, make_evaluate
 from swarm_jax.sensitivity import GAIN_NAMES, sensitivities
 
 
@@ -17,18 +17,29 @@ def _batch(scn, dtype):
         lambda a: a[None].astype(dtype) if jnp.issubdtype(a.dtype, jnp.floating) else a[None], scn)
 
 
+# One forward-mode program for the two tests below, compiled once (about 20 s): the same
+# metrics, horizon and batch shape (7 scenarios, 4 robots, 10 obstacle slots), so the second
+# test reuses the first one's. 10 obstacle slots rather than a U-trap's 16 make it compile in
+# about half the time (compile time grows steeply with obstacles).
+SHARED_SIM = SimOptions(n_steps=200, metric_every=10)
+SHARED_METRICS = DIFFERENTIABLE + ("reached", "collisions", "links_time")
+N_SHARED = 7
+
+
 def test_every_gain_finite_and_nonsmooth_metrics_nan():
-    scn = S.make_batch(S.ScenarioSpec(), seed=0, count=3)
-    df = sensitivities(Params(), scn, sim=SimOptions(n_steps=200, metric_every=10),
-                       metrics=("final_distance", "formation_error", "soft_target_distance",
-                                "soft_collision", "reached", "collisions"))
+    # random U-traps in 10 obstacle slots (a longer wall loses its last obstacles): finite
+    # derivatives do not need the whole trap
+    scn = S.make_batch(S.ScenarioSpec(n_obstacles=10), seed=0, count=N_SHARED)
+    df = sensitivities(Params(), scn, sim=SHARED_SIM, metrics=SHARED_METRICS)
     assert list(df.columns[3:]) == list(GAIN_NAMES)
-    grads = df.loc[df["differentiable"], list(GAIN_NAMES)].to_numpy()
+    smooth = ["final_distance", "formation_error", "soft_target_distance", "soft_collision"]
+    assert df.loc[smooth, "differentiable"].all()
+    grads = df.loc[smooth, list(GAIN_NAMES)].to_numpy()
     assert np.isfinite(grads).all()
     assert np.abs(df.loc["final_distance", "gains.k_tp"]) > 0  # the attraction gain matters
     nonsmooth = df.loc[["reached", "collisions"], list(GAIN_NAMES)].to_numpy()
     assert np.isnan(nonsmooth).all()  # never reported as a zero gradient
-    assert (df["n_finite"] <= 3).all() and df.loc["final_distance", "n_finite"] == 3
+    assert (df["n_finite"] <= N_SHARED).all() and df.loc["final_distance", "n_finite"] == N_SHARED
 
 
 def test_matches_central_finite_difference():
@@ -53,7 +64,8 @@ def test_matches_central_finite_difference():
 
 
 def test_unknown_metric_refused():
-    scn = S.make_batch(S.ScenarioSpec(), seed=0, count=1)
+    # a scene from points: refused before any compute, so no need to compile the generator
+    scn = S.from_points([(150, 180), (160, 200)], [(900, 900)], (280, 180))
     with pytest.raises(ValueError, match="unknown metrics"):
         sensitivities(Params(), scn, metrics=("escape_rate_typo",))
 
@@ -80,15 +92,14 @@ def test_differentiable_metrics_have_finite_derivatives_at_every_singularity():
     gain) at the paper cases and at degenerate starts; the others are NaN by definition.
     (A swarm at rest for its first step, a zero displacement, once made the path length's
     derivative NaN: the square root of zero.)"""
-    from swarm_jax.search.surrogates import DIFFERENTIABLE
-
     scns = S.stack([sj_paper() for sj_paper in (S.paper_u_trap, S.paper_wall)]
                    + _degenerate_starts())
-    df = sensitivities(Params(), scns, sim=SimOptions(n_steps=200, metric_every=10),
-                       metrics=DIFFERENTIABLE + ("reached", "links_time"))
+    assert S.batch_size(scns) == N_SHARED and scns.n_obstacles == 10  # the shared program
+    df = sensitivities(Params(), scns, sim=SHARED_SIM, metrics=SHARED_METRICS)
     grads = df.loc[list(DIFFERENTIABLE), list(GAIN_NAMES)].to_numpy()
     assert np.isfinite(grads).all(), df.loc[list(DIFFERENTIABLE)][~np.isfinite(grads).all(1)]
     assert df.loc[list(DIFFERENTIABLE), "differentiable"].all()
-    assert np.isnan(df.loc[["reached", "links_time"], list(GAIN_NAMES)].to_numpy()).all()
+    assert np.isnan(df.loc[["reached", "collisions", "links_time"], list(GAIN_NAMES)]
+                    .to_numpy()).all()
     # the derivatives say something: the attraction gain moves the path length
     assert df.loc["path_length", "gains.k_tp"] != 0

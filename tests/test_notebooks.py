@@ -55,6 +55,10 @@ def test_notebook_runs_end_to_end(name, kernel_env, tmp_path, monkeypatch):
     # its autodiff sensitivity map over 20 s instead of 100 s (a scan of the same body, 5x
     # shorter: the notebook's slowest cell)
     monkeypatch.setenv("SWARM_SENSITIVITY_STEPS", "400")
+    # that map and the control-law comparison on the paper's U-trap alone (10 obstacle slots
+    # instead of the random U-traps' 16): the two cells take about 45 s instead of 70 s (mostly
+    # compiling) and still draw their figures
+    monkeypatch.setenv("SWARM_RANDOM_TRAPS", "0")
     scratch = tmp_path / "tmp"  # the kernel's temporary directory: nothing may be left in it
     scratch.mkdir()
     monkeypatch.setenv("TMPDIR", str(scratch))

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from swarm_jax import scenarios as S
-from swarm_jax.params import DEFAULT_MODEL, Params, SimOptions, as_arrays, replace_flat
-from swarm_jax.search.surrogates import DIFFERENTIABLE, make_evaluate
+from swarm_jax.params import Params, SimOptions, replace_flat
+from swarm_jax.search.surrogates import DIFFERENTIABLE
 from swarm_jax.sensitivity import GAIN_NAMES, sensitivities
 
 
@@ -51,15 +51,16 @@ def test_matches_central_finite_difference():
         scn = _batch(S.from_points([(150, 180), (160, 200), (140, 170), (150, 215)],
                                    [(900, 900)], (280, 180)), jnp.float64)
         df = sensitivities(Params(), scn, sim=sim, metrics=mets, wrt=wrt)
-        ev = jax.jit(make_evaluate(DEFAULT_MODEL, sim))
         base = Params()
         for w in wrt:
             x0 = getattr(base.gains, w.split(".")[1])
             h = 1e-5 * max(abs(x0), 1.0)
-            up, dn = (ev(as_arrays(replace_flat(base, **{w: x0 + s * h}), jnp.float64), scn)
-                      for s in (1, -1))
+            # the metrics at x0 +- h: the "value" column, the plain rollout forward mode
+            # carries along, from the program already compiled above (not one of its own)
+            up, dn = (sensitivities(replace_flat(base, **{w: x0 + s * h}), scn, sim=sim,
+                                    metrics=mets, wrt=wrt)["value"] for s in (1, -1))
             for m in mets:
-                fd = (float(up[m][0]) - float(dn[m][0])) / (2 * h)
+                fd = (float(up[m]) - float(dn[m])) / (2 * h)
                 assert df.loc[m, w] == pytest.approx(fd, rel=1e-4, abs=1e-6), (m, w)
 
 

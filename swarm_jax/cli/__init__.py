@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import atexit
 import functools
-import importlib
 import logging
 import os
 import platform
@@ -269,24 +268,6 @@ def add_version_flag(parser: argparse.ArgumentParser, prog: str) -> None:
 def help_text(doc: str) -> str:
     """A module docstring as argparse help: reST literals (````x````) shown as plain text."""
     return doc.replace("``", "")
-
-
-def import_in_background(*modules: str) -> threading.Thread:
-    """Start importing ``modules`` (in this order) in a daemon thread, for a command that will
-    need them later and has time to spare meanwhile (its programs loading and running). An
-    ``import`` of one in the main thread waits for this one to finish it (Python's import
-    lock); if one fails here, that import raises the error itself, so here it is dropped."""
-
-    def load():
-        for module in modules:
-            try:
-                importlib.import_module(module)
-            except BaseException:  # noqa: BLE001 -- the main thread's own import reports it
-                pass
-
-    thread = threading.Thread(target=load, name="import " + ", ".join(modules), daemon=True)
-    thread.start()
-    return thread
 
 
 def end_process(status=None):

@@ -19,7 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from swarm_jax import config as C
 from swarm_jax import files, store
-from swarm_jax.cli import command, hydra_app, import_in_background, log
+from swarm_jax.cli import command, hydra_app, log
 from swarm_jax.compilation_cache import use_default as use_default_compilation_cache
 from swarm_jax.params import flat_params, limits_name
 from swarm_jax.rollout import simulate
@@ -123,11 +123,6 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
     try:
         with compile_clock() as clock:
             metrics, traj = simulate(built.params, scn, built.model, built.sim, progress=bar)
-            if traj is not None:
-                # what the stored run and the figures need (xarray, Matplotlib: about a
-                # second to import) is imported while the run runs (JAX dispatches it and
-                # returns; importing earlier would slow the tracing, which holds Python)
-                import_in_background("xarray", "scipy.io", "swarm_jax.plots")
             jax.block_until_ready(metrics)
     finally:
         if bar is not None:

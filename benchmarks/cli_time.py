@@ -9,7 +9,7 @@ first; then ``--version`` and the run alternate ``--rounds`` times, each a new p
 hit both. Prints every round, the median wall times and their ratio, and the parts of the run
 it says itself (``done in``: loading and running its programs; ``wrote ... in``: the stored
 run and the figures). ``--base REV`` times a revision extracted with ``git archive`` in the
-same alternation (base run, this tree's run), with its own cache.
+same alternation (with its own cache; the two trees' order alternates from round to round).
 """
 
 from __future__ import annotations
@@ -29,7 +29,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _timed(cmd: list[str], env: dict) -> tuple[float, str]:
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    # run outside every checkout: ``python -m`` puts the working directory first on the path,
+    # which would import the tree found there whatever PYTHONPATH says
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600,
+                       cwd=tempfile.gettempdir())
     wall = time.perf_counter() - t0
     if r.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stderr[-2000:]}")
@@ -80,7 +83,10 @@ def main(argv=None) -> None:
             w, _ = _timed([*sim, "--version"], last)
             walls["--version"].append(w)
             line = [f"round {r + 1} (load {load:.1f}): --version {w:.2f} s"]
-            for name, env in envs.items():
+            # the trees' order alternates by round (ABBA...): a run's place after
+            # another process is then no one tree's
+            order = list(envs.items()) if r % 2 == 0 else list(envs.items())[::-1]
+            for name, env in order:
                 w, out = _timed([*sim, f"hydra.run.dir={tmp / f'run{r}'}", *a.overrides], env)
                 walls[name].append(w)
                 line.append(f"{name} {w:.2f} s ({_parts(out)})")

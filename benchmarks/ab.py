@@ -20,15 +20,12 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import configure_jax
-
-ROOT = Path(__file__).resolve().parents[1]
+from benchmarks.common import ROOT, configure_jax, extract_revision
 
 
 def _import_tree(path: Path):
@@ -92,10 +89,7 @@ def main(argv=None) -> None:
         if a.base and Path(a.base, "swarm_jax").is_dir():
             base_tree = Path(a.base)
         elif a.base:
-            base_tree = Path(tmp)
-            archive = subprocess.run(["git", "archive", a.base, "swarm_jax"], cwd=ROOT,
-                                     check=True, capture_output=True).stdout
-            subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
+            base_tree = extract_revision(a.base, Path(tmp))
         runs = {"base": _compile(base_tree, case, {}),
                 "target": _compile(a.target, case, overrides)}
     times: dict[str, list[float]] = {k: [] for k in runs}

@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from benchmarks.common import ROOT, extract_revision
 
 
 def _timed(cmd: list[str], env: dict) -> tuple[float, str]:
@@ -64,12 +64,7 @@ def main(argv=None) -> None:
         tmp = Path(tmp)
         trees = {"this tree": ROOT}
         if a.base:
-            base = tmp / "base"
-            base.mkdir()
-            archive = subprocess.run(["git", "-C", str(ROOT), "archive", a.base],
-                                     capture_output=True, check=True).stdout
-            subprocess.run(["tar", "-x", "-C", str(base)], input=archive, check=True)
-            trees = {f"base {a.base}": base, **trees}
+            trees = {f"base {a.base}": extract_revision(a.base, tmp / "base"), **trees}
         envs = {name: _env(tree, tmp / f"cache{i}") for i, (name, tree) in
                 enumerate(trees.items())}
         sim = [sys.executable, "-m", "swarm_jax.cli.sim"]

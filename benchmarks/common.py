@@ -8,10 +8,25 @@ import platform
 import resource
 import statistics
 import subprocess
+import sys
 import time
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def extract_revision(rev: str, dest: Path) -> Path:
+    """The package ``swarm_jax`` of git revision ``rev`` written under ``dest`` (``git
+    archive``; its configs included), for a benchmark that runs it beside the working tree
+    (``PYTHONPATH=dest``). Exits naming ``rev`` when git cannot give it. Returns ``dest``."""
+    r = subprocess.run(["git", "archive", rev, "swarm_jax"], cwd=ROOT, capture_output=True)
+    if r.returncode:
+        sys.exit(f"error: git archive {rev}: {r.stderr.decode().strip()}")
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=r.stdout, check=True)
+    return dest
 
 
 def configure_jax(devices: int = 1, x64: bool = False) -> None:

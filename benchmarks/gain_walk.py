@@ -22,7 +22,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from benchmarks.common import ROOT, extract_revision
 
 CHILD = r"""
 import collections, json, os, sys, tempfile
@@ -118,12 +118,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.base:
         with tempfile.TemporaryDirectory() as tmp:
-            r = subprocess.run(["git", "archive", a.base, "swarm_jax"], cwd=ROOT,
-                               capture_output=True)
-            if r.returncode:
-                sys.exit(f"error: git archive {a.base}: {r.stderr.decode().strip()}")
-            subprocess.run(["tar", "-x", "-C", tmp], input=r.stdout, check=True)
-            show(f"base {a.base}", walk(Path(tmp)))
+            show(f"base {a.base}", walk(extract_revision(a.base, Path(tmp))))
     show(f"target {a.target}", walk(a.target.resolve()))
     return 0
 

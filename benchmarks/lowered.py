@@ -34,7 +34,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from benchmarks.common import ROOT, extract_revision
 
 SIMULATE = """
 from swarm_jax import params as P, scenarios as S
@@ -132,12 +132,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(a.keep) if a.keep else Path(tmp)
-        base_tree = tmp / "base_tree"
-        base_tree.mkdir(parents=True, exist_ok=True)
-        r = subprocess.run(["git", "archive", a.base, "swarm_jax"], cwd=ROOT, capture_output=True)
-        if r.returncode:
-            sys.exit(f"error: git archive {a.base}: {r.stderr.decode().strip()}")
-        subprocess.run(["tar", "-x", "-C", str(base_tree)], input=r.stdout, check=True)
+        base_tree = extract_revision(a.base, tmp / "base_tree")
         found = {}
         for label, tree in (("base", base_tree), ("target", a.target.resolve())):
             print(f"{label}: {a.base if label == 'base' else tree}")

@@ -21,7 +21,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from benchmarks.common import ROOT, extract_revision
 
 MAZE = ("+sweep.scenarios=[{name: m, family: maze, maze_cells: [3, 3], maze_cell: 120.0, "
         "n_robots: 4, n_obstacles: 400}]")
@@ -71,11 +71,7 @@ def main(argv=None) -> int:
     ap.add_argument("--target", type=Path, default=ROOT, help="tree to test (default: here)")
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
-        r = subprocess.run(["git", "archive", a.base, "swarm_jax"], cwd=ROOT, capture_output=True)
-        if r.returncode:
-            sys.exit(f"error: git archive {a.base}: {r.stderr.decode().strip()}")
-        subprocess.run(["tar", "-x", "-C", tmp], input=r.stdout, check=True)
-        base, target = ids(Path(tmp)), ids(a.target.resolve())
+        base, target = ids(extract_revision(a.base, Path(tmp))), ids(a.target.resolve())
     for (name, ov), b, t in zip(CASES, base, target, strict=True):
         print(f"  {'=' if b == t else 'DIFFERENT'} {b} {t if t != b else ''} {name} "
               f"{' '.join(ov)}")

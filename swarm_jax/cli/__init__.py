@@ -273,9 +273,10 @@ def help_text(doc: str) -> str:
 def end_process(status=None):
     """End the process with ``status`` (``None``: 0), skipping the interpreter's teardown.
 
-    A command that has run JAX spends half a second or more after its last line tearing down
-    its modules and objects (1 700 modules, the XLA client), about a tenth of a ``swarm-sim``
-    run on a warm compilation cache; nothing of it reaches the user. What a normal exit does for the
+    A command that has run JAX spends a good part of a second after its last line tearing
+    down its modules and objects (the XLA client among them), a tenth of a ``swarm-sim`` run
+    on a warm compilation cache (``python -m benchmarks.cli_time --base REV``); nothing of it
+    reaches the user. What a normal exit does for the
     user is kept: the ``atexit`` functions run (logging's flush of the run's log file, a
     coverage tool's data), then the standard streams are flushed and the process exits.
     Where a normal exit would do more (a thread other than the main one still to be joined,

@@ -168,10 +168,16 @@ def obstacle_term(k: Kinematics, w: World, g: Gains, field_t, opts: ModelOptions
             fx, fy = fx + wgain * norx, fy + wgain * nory
         # eq. (11) damping k_kv^o c_k^o (v_k - v_o); its sign is a switch (reading 3),
         # k_ov = 0 by default
-        damp = jnp.where(c, opts.obstacle_damping_sign * g.k_ov, 0.0)
+        damp = jnp.where(c, F.signed(opts.obstacle_damping_sign, g.k_ov), 0.0)
         return lax.complex(fx + damp * (k.vx - ovx), fy + damp * (k.vy - ovy))
 
     per_robot = sum_over(field, obstacles)
+    if not isinstance(opts.obstacle_sum, str):  # traced, in a study's program: 0 sum, 1 mean
+        # (params.VALUE_SWITCHES); both computed in full, then one selected
+        shared = sum_robots(per_robot)
+        mean = shared / jnp.maximum(w.rmask.sum(0), 1)
+        return jnp.broadcast_to(jnp.where(opts.obstacle_sum == 1, mean, shared),
+                                per_robot.shape)
     if opts.obstacle_sum == "own":
         return per_robot
     if opts.obstacle_sum == "neighbourhood":
@@ -293,6 +299,11 @@ class Controller(NamedTuple):
 
     ``neighbour_lists``: the law also takes ``obstacles=`` and ``robots=`` slots
     (:class:`Slots`) on the neighbour path; a law without them sees the whole world there too.
+    ``value_switches``: the law reads the reading's value switches
+    (:data:`swarm_jax.params.VALUE_SWITCHES`) through :func:`swarm_jax.fields.link_kd` and
+    :func:`swarm_jax.fields.signed` only, so that they may be traced numbers
+    (:class:`~swarm_jax.params.TracedValues`): a study then runs the readings that differ in
+    them alone with one program. A law without it gets them static, one program per reading.
     ``name`` is recorded beside results. Hashable (a static argument): define ``law`` once, at
     module level, so that a second ``Controller`` of it reuses the compiled program.
     """
@@ -300,6 +311,7 @@ class Controller(NamedTuple):
     name: str
     law: Callable
     neighbour_lists: bool = False
+    value_switches: bool = False
 
 
 def paper_law(k: Kinematics, w: World, params, own, opts: ModelOptions,
@@ -310,7 +322,7 @@ def paper_law(k: Kinematics, w: World, params, own, opts: ModelOptions,
 
 
 #: The paper's control law, the default of every step, rollout and sweep.
-PAPER = Controller("paper", paper_law, neighbour_lists=True)
+PAPER = Controller("paper", paper_law, neighbour_lists=True, value_switches=True)
 
 
 def apply(controller: Controller, k: Kinematics, w: World, params, own, opts: ModelOptions,

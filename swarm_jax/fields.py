@@ -130,6 +130,14 @@ def rotational_force(dx: Array, dy: Array, ftop_x: Array, ftop_y: Array, c_or: A
 # Link term, eqs. (21)-(25)
 
 
+#: ``k_d`` by reading 7, in the order of :data:`swarm_jax.params.LinkKd`.
+_LINK_KD = {
+    "eq25_printed": lambda g: g.k_2j * (g.r1 - g.r0) * g.r0**2 / g.k_1j - g.k_1j / g.r1,
+    "eq24_zero_at_r1": lambda g: g.k_2j * (g.r1 - g.r0) * g.r1**2 / g.k_1j - g.k_1j / g.r1,
+    "zero_at_r0": lambda g: -g.k_1j / g.r0,
+}
+
+
 def link_kd(g: Gains, opts: ModelOptions) -> Array:
     """The balance constant ``k_d`` under the reading ``opts.link_kd`` (reading 7).
 
@@ -141,14 +149,28 @@ def link_kd(g: Gains, opts: ModelOptions) -> Array:
 
     ``opts.link_kd_sign = "potential"`` returns ``-k_d``, so that the force keeps the sign the
     potential (23) implies while eq. (24)'s ``+k_d`` stays the written form.
+
+    In a study's program the two switches are traced numbers
+    (:class:`swarm_jax.params.TracedValues`): the formula's index and the sign ``+-1``; every
+    formula is computed (a few scalars per variant) and one selected, the sign by a select too.
     """
-    if opts.link_kd == "eq25_printed":
-        kd = g.k_2j * (g.r1 - g.r0) * g.r0**2 / g.k_1j - g.k_1j / g.r1
-    elif opts.link_kd == "eq24_zero_at_r1":
-        kd = g.k_2j * (g.r1 - g.r0) * g.r1**2 / g.k_1j - g.k_1j / g.r1
-    else:
-        kd = -g.k_1j / g.r0
-    return -kd if opts.link_kd_sign == "potential" else kd
+    if isinstance(opts.link_kd, str):
+        kd = _LINK_KD[opts.link_kd](g)
+        return -kd if opts.link_kd_sign == "potential" else kd
+    formulas = [law(g) for law in _LINK_KD.values()]
+    kd = jnp.select([opts.link_kd == i for i in range(len(formulas) - 1)], formulas[:-1],
+                    formulas[-1])
+    return signed(opts.link_kd_sign, kd)
+
+
+def signed(sign, x: Array) -> Array:
+    """``sign * x`` for a sign ``+1`` or ``-1``: a Python number (a static switch) multiplies as
+    written; a traced one selects ``x`` or ``-x``, so that no multiply joins the multiply-adds
+    of the pair loops, which XLA:CPU may contract into FMAs (the same bits as the static
+    program)."""
+    if isinstance(sign, jax.Array):
+        return jnp.where(sign < 0, -x, x)
+    return sign * x
 
 
 def link_magnitude(d: Array, inv: Array, kd: Array, g: Gains) -> Array:

@@ -218,6 +218,38 @@ class ModelOptions:
         _check_choice("model.link_kd", self.link_kd, LinkKd)
         _check_choice("model.link_kd_sign", self.link_kd_sign, LinkKdSign)
 
+    def program(self) -> ModelOptions:
+        """The reading that names this one's compiled program in a study: its
+        :data:`VALUE_SWITCHES` at their defaults (the program takes them as data,
+        :meth:`values`) and, with the rotational field off, the two rotation switches too (they
+        decide nothing then). Readings with the same ``program()`` share one program."""
+        default = ModelOptions()
+        moot = [f for f in VALUE_SWITCHES if self._is_value(f)]
+        moot += [] if self.rotation else list(_ROTATION_SWITCHES)
+        return dataclasses.replace(self, **{f: getattr(default, f) for f in moot})
+
+    def values(self) -> SwitchValues:
+        """The :data:`VALUE_SWITCHES` of this reading as numbers (:class:`SwitchValues`)."""
+        return SwitchValues(
+            obstacle_sum=float(ObstacleSum.__args__.index(self.obstacle_sum)),  # 0 sum, 1 mean
+            obstacle_damping_sign=float(self.obstacle_damping_sign),
+            link_kd=float(LinkKd.__args__.index(self.link_kd)),
+            link_kd_sign=-1.0 if self.link_kd_sign == "potential" else 1.0)
+
+    def traced(self, values: SwitchValues) -> ModelOptions:
+        """This reading (a :meth:`program`) with its value switches replaced by ``values``,
+        traced numbers inside a study's program (:class:`TracedValues`); the other switches
+        stay static."""
+        fixed = {f.name: getattr(self, f.name) for f in fields(self)}
+        traced = {f: v for f, v in dataclasses.asdict(values).items() if self._is_value(f)}
+        return TracedValues(**{**fixed, **traced})
+
+    def _is_value(self, switch: str) -> bool:
+        """Whether ``switch`` chooses a number in this reading (``obstacle_sum`` does in its
+        ``sum`` and ``mean`` readings only)."""
+        return switch in VALUE_SWITCHES and (switch != "obstacle_sum"
+                                             or self.obstacle_sum in _SHARED_SUMS)
+
     def describe(self) -> str:
         """Compact one-line tag of the reading, recorded beside every result."""
         return ",".join(f"{f.name}={getattr(self, f.name)}" for f in fields(self))
@@ -228,6 +260,47 @@ class ModelOptions:
         diff = [f"{f.name}={getattr(self, f.name)}" for f in fields(self)
                 if getattr(self, f.name) != getattr(PAPER_LITERAL, f.name)]
         return ", ".join(diff) if diff else "every equation as printed"
+
+
+#: The switches that choose a number, not a computation: whether eq. (11)'s shared obstacle
+#: term is the sum over the robots or their mean (reading 2; its ``own`` and
+#: ``neighbourhood`` readings are computations of their own), the sign of the obstacle damping
+#: (3), which formula gives k_d and its sign (7). Every other switch decides which
+#: computation the program does. A study's program takes a reading's value switches as data,
+#: so that the readings that differ in them alone share one compiled program
+#: (:meth:`ModelOptions.program`); a single run (:func:`swarm_jax.simulate`, a replay) keeps
+#: them static. Both give the same bits: a value switch picks with a select among values
+#: computed in full either way (a per-variant ``k_d`` or ``+-k_ov`` before the pair sums, the
+#: shared term after them), never inside a pair's arithmetic, whose fused multiply-adds stay
+#: those of the static program (tested, and on every reading of the interpretation study).
+#: ``own`` could not join them: selected against the shared term, it took other bits than in
+#: its own program (the robot's term then has two readers, and XLA fuses it otherwise).
+VALUE_SWITCHES: tuple[str, ...] = ("obstacle_sum", "obstacle_damping_sign", "link_kd",
+                                   "link_kd_sign")
+_SHARED_SUMS: tuple[str, ...] = ("sum", "mean")
+_ROTATION_SWITCHES: tuple[str, ...] = ("rotation_gain_force", "rotation_gain_norm")
+
+
+@_pytree_dataclass
+class SwitchValues:
+    """A reading's :data:`VALUE_SWITCHES` as numbers (:meth:`ModelOptions.values`): the data a
+    study's program takes for them. Leaves are float scalars."""
+
+    obstacle_sum: float  # 0 sum, 1 mean (own and neighbourhood are static)
+    obstacle_damping_sign: float  # +1 or -1
+    link_kd: float  # index of the k_d formula in LinkKd (0 eq25_printed ... 2 zero_at_r0)
+    link_kd_sign: float  # +1 "force", -1 "potential"
+
+
+class TracedValues(ModelOptions):
+    """A reading inside a study's program whose value switches are traced numbers
+    (:class:`SwitchValues`), made by :meth:`ModelOptions.traced`: the force laws read
+    ``link_kd`` as the index of its formula and the two signs as +-1 and pick with a select
+    (:func:`swarm_jax.fields.link_kd`, :func:`swarm_jax.fields.signed`). It lives only while a
+    program is traced: it is never hashed, compared or recorded."""
+
+    def __post_init__(self):  # the switches were checked on the reading it was made from
+        pass
 
 
 #: The most literal reading of every equation (docs/readings.md): what the text prints.

@@ -19,6 +19,7 @@ import pandas as pd
 from swarm_jax.compiling import compile_clock
 from swarm_jax.metrics import METRIC_NAMES
 from swarm_jax.params import (
+    ModelOptions,
     as_arrays,
     flat_params,
     limits_name,
@@ -40,7 +41,7 @@ from swarm_jax.sweep.layout import (
 )
 from swarm_jax.sweep.lock import study_lock
 from swarm_jax.sweep.manifest import read_manifest, write_manifest
-from swarm_jax.sweep.program import _chunk_program, _neighbour_sim
+from swarm_jax.sweep.program import _chunk_program, _neighbour_sim, program_reading
 from swarm_jax.sweep.reruns import _rerun_overflows
 from swarm_jax.sweep.study import Execution, Study, StudyError, study_size_problem
 
@@ -204,7 +205,7 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
             f"{report['infeasible']} infeasible points left out; shard "
             f"{execution.shard_index + 1}/{execution.shard_count}: {len(mine)} chunks, "
             f"{len(mine) - len(todo)} already done, {n_dev} device(s); {study.sim.n_steps} "
-            f"steps each; {len({study.readings[r].model for r, _ in todo})} program(s) to "
+            f"steps each; {len({_program_key(study, r) for r, _ in todo})} program(s) to "
             "compile")
         _compute(study, out_dir, manifest, points, todo, C, C_pad, devices, execution.progress)
 
@@ -212,6 +213,11 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
         manifest["complete"] = not missing
         write_manifest(out_dir, manifest)
     return manifest
+
+
+def _program_key(study: Study, r: int) -> ModelOptions:
+    """The reading that names reading ``r``'s compiled program (:func:`program_reading`)."""
+    return program_reading(study.readings[r].model, study.controller)[0]
 
 
 def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
@@ -235,28 +241,31 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     t_wall = time.perf_counter()
     n_written = 0
     timing["overflow_reruns"] = 0
-    # readings that differ in parameters only (limits=paper and limits=none) run one program:
-    # compiled once, here, by its static reading and options
+    # readings that differ in parameters (limits=paper and limits=none) or value switches
+    # only (the k_d formula, the signs: swarm_jax.params.VALUE_SWITCHES) run one program:
+    # compiled once, here, by its program's reading and options
     programs: dict[tuple, Callable] = {}
     for r in sorted({r for r, _ in todo}):
         rd = study.readings[r]
+        key, values = program_reading(rd.model, study.controller)
+        values = None if values is None else as_arrays(values, dtype)
         base = as_arrays(study.reading_params[r], dtype)
         columns = flat_params(study.reading_params[r])  # the table's parameter columns
         sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
-        fn, _, bat = _chunk_program(rd.model, sim, tuple(points), devices, study.controller,
+        fn, _, bat = _chunk_program(key, sim, tuple(points), devices, study.controller,
                                     study.scenarios.batching)
-        if (rd.model, sim) not in programs:
+        if (key, sim) not in programs:
             idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
             t0 = time.perf_counter()
             if bar is not None:  # the bar says why it stands still
                 bar.set_postfix_str(f"compiling reading {rd.name}")
             with compile_clock() as clock:  # compiled, or read back from the persistent cache
-                programs[rd.model, sim] = fn.lower(base, pts, study.scenarios.batch, idx0, idx0,
-                                                   study.own).compile()
+                programs[key, sim] = fn.lower(base, pts, study.scenarios.batch, idx0, idx0,
+                                              study.own, values).compile()
             timing["compile_seconds"] += time.perf_counter() - t0
             timing["programs"] += 1
             timing["programs_from_compilation_cache"] += clock.cached > 0
-        compiled = programs[rd.model, sim]
+        compiled = programs[key, sim]
         if bar is not None:
             bar.set_postfix_str(f"reading {rd.name}")
         for rr, k in todo:
@@ -267,13 +276,15 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
             t0 = time.perf_counter()
             out = compiled(base, pts, study.scenarios.batch,
                            jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
-                           jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), study.own)
+                           jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), study.own,
+                           values)
             if sim.neighbours == "cells":
                 out, overflow = out
                 host = {f: np.array(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
                 timing["overflow_reruns"] += _rerun_overflows(
-                    host, np.asarray(overflow)[: len(v)], v, rd.model, sim, tuple(points),
-                    devices, base, pts, study.scenarios, n_s, study.controller, study.own)
+                    host, np.asarray(overflow)[: len(v)], v, key, sim, tuple(points),
+                    devices, base, pts, study.scenarios, n_s, study.controller, study.own,
+                    values)
             else:
                 host = {f: np.asarray(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
             t1 = time.perf_counter()

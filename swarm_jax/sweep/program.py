@@ -20,6 +20,7 @@ from swarm_jax.params import (
     ModelOptions,
     Params,
     SimOptions,
+    SwitchValues,
     replace_flat,
 )
 from swarm_jax.rollout import jit, make_rollout
@@ -28,9 +29,11 @@ from swarm_jax.sweep.study import StudyError
 
 def make_chunk_fn(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
                   controller: Controller = PAPER, batching: str = "auto") -> Callable:
-    """``f(base, points, scenarios, p_idx, s_idx, own=None) -> Metrics (C,)``: gathers each
-    variant's parameters and scenario inside the compiled program, then rolls the chunk out
-    under ``controller`` (``own``: its params).
+    """``f(base, points, scenarios, p_idx, s_idx, own=None, values=None) -> Metrics (C,)``:
+    gathers each variant's parameters and scenario inside the compiled program, then rolls the
+    chunk out under ``controller`` (``own``: its params). ``values``: the reading's value
+    switches as data (:class:`~swarm_jax.params.SwitchValues`, for a ``model`` that is a
+    :meth:`~swarm_jax.params.ModelOptions.program`); ``None``: ``model``'s own, static.
 
     On the neighbour path (``sim.neighbours == "cells"``, with ``sim.capacities``) it returns
     ``(Metrics (C,), overflow (C,))``: the variants flagged in ``overflow`` outgrew the
@@ -39,25 +42,42 @@ def make_chunk_fn(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
     ``batching`` as :func:`swarm_jax.make_rollout` takes it (``auto``: by the scene's shapes,
     the rule :func:`swarm_jax.simulate` and a replay follow too)."""
     cells = sim.neighbours == "cells"
-    rollout = make_rollout(model, sim, batching, controller=controller)
+    make_rollout(model, sim, batching, controller=controller)  # refuses bad options here
 
-    def chunk(base: Params, points: dict, scn: S.Scenario, p_idx, s_idx, own=None):
+    def chunk(base: Params, points: dict, scn: S.Scenario, p_idx, s_idx, own=None,
+              values: SwitchValues | None = None):
         over = {k: points[k][p_idx] for k in swept}
         params = replace_flat(base, **over) if over else base
+        reading = model if values is None else model.traced(values)
+        rollout = make_rollout(reading, sim, batching, controller=controller)
         out = rollout(params, jax.tree_util.tree_map(lambda x: x[s_idx], scn), own)
         return (out.metrics, out.overflow) if cells else out.metrics
 
     return chunk
 
 
+def program_reading(model: ModelOptions, controller: Controller = PAPER
+                    ) -> tuple[ModelOptions, SwitchValues | None]:
+    """``(program, values)``: the reading that names ``model``'s compiled program in a study,
+    and the value switches that program takes as data. Under a law that reads its value
+    switches as numbers (``controller.value_switches``, the paper's) they are
+    ``model.program()`` and ``model.values()`` (:class:`~swarm_jax.params.ModelOptions`):
+    the readings that differ in value switches alone share a program. Under any other law,
+    ``(model, None)``: one program per reading."""
+    if controller.value_switches:
+        return model.program(), model.values()
+    return model, None
+
+
 @functools.lru_cache(maxsize=8)
 def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
                    devices: tuple, controller: Controller = PAPER, batching: str = "minor_axis"
                    ) -> tuple[Callable, NamedSharding, NamedSharding]:
-    """The jitted chunk function of a reading, and its (replicated, batch) shardings.
-    ``batching``: the layout decided for the study's scenes (:func:`swarm_jax.rollout.layout`);
-    ``per_variant`` on several devices runs each device's share of the chunk as its own loop
-    (``shard_map``), the loop a single run compiles.
+    """The jitted chunk function of a program's reading (:func:`program_reading`), and its
+    (replicated, batch) shardings: ``fn(base, points, scenarios, p_idx, s_idx, own,
+    values)``. ``batching``: the layout decided for the study's scenes
+    (:func:`swarm_jax.rollout.layout`); ``per_variant`` on several devices runs each device's
+    share of the chunk as its own loop (``shard_map``), the loop a single run compiles.
 
     Kept per process, so that a second run of the same shapes (a resume, another shard, a
     notebook rerun) reuses the compiled program instead of compiling again.
@@ -66,9 +86,10 @@ def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
     rep, bat = NamedSharding(mesh, PartitionSpec()), NamedSharding(mesh, PartitionSpec("v"))
     chunk = make_chunk_fn(model, sim, swept, controller, batching)
     if batching == "per_variant" and len(devices) > 1:
-        chunk = jax.shard_map(chunk, mesh=mesh, in_specs=(P(), P(), P(), P("v"), P("v"), P()),
+        chunk = jax.shard_map(chunk, mesh=mesh, in_specs=(P(), P(), P(), P("v"), P("v"), P(),
+                                                          P()),
                               out_specs=P("v"), check_vma=False)
-    fn = jit(chunk, in_shardings=(rep, rep, rep, bat, bat, rep), out_shardings=bat)
+    fn = jit(chunk, in_shardings=(rep, rep, rep, bat, bat, rep, rep), out_shardings=bat)
     return fn, rep, bat
 
 

@@ -16,6 +16,7 @@ from swarm_jax.params import (
     ModelOptions,
     Params,
     SimOptions,
+    SwitchValues,
 )
 from swarm_jax.sweep.program import _chunk_program
 from swarm_jax.sweep.study import ScenarioSet, StudyError
@@ -24,12 +25,14 @@ from swarm_jax.sweep.study import ScenarioSet, StudyError
 def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: ModelOptions,
                      sim: SimOptions, swept: tuple[str, ...], devices: tuple, base: Params,
                      pts: dict, scenarios: ScenarioSet, n_s: int, controller: Controller = PAPER,
-                     own=None) -> int:
+                     own=None, values: SwitchValues | None = None) -> int:
     """Rerun the variants of a chunk whose neighbour lists overflowed (``overflow`` ``(C,)``,
     the bits of :data:`swarm_jax.neighbours.OVERFLOW`) under the project's one rerun policy
     (:func:`swarm_jax.neighbours.rerun_overflows`: the capacities they outgrew doubled, until
     none overflows); their rows of ``host`` are replaced in place. Returns the number of
-    variant reruns; a study error when the lists cannot grow further."""
+    variant reruns; a study error when the lists cannot grow further. ``model`` and
+    ``values``: the chunk's program reading and value switches
+    (:func:`swarm_jax.sweep.program.program_reading`)."""
     def rerun(todo, sim):
         fn, _, bat = _chunk_program(model, sim, swept, devices, controller,
                                     scenarios.batching)
@@ -39,7 +42,7 @@ def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: Mod
         vp = np.concatenate([vt, np.full(size - len(vt), vt[-1])])
         out, again = fn(base, pts, scenarios.batch,
                         jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
-                        jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), own)
+                        jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), own, values)
         for f in METRIC_NAMES:
             host[f][todo] = np.asarray(getattr(out, f))[: len(todo)]
         return np.asarray(again)[: len(todo)]

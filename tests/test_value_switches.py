@@ -90,7 +90,8 @@ def test_a_shared_program_gives_each_reading_the_bits_of_its_own_static_program(
     mean, every k_d formula, both signs of k_d and of the damping, k_ov = 0.5 and 0) on the
     smoke study's four U-traps, 2 000 steps (the obstacles are sensed from about step 1 500):
     one program for all, and each reading's rows equal, bit for bit, those of the chunk
-    function of that reading alone with its switches static."""
+    function of that reading alone with its switches static; a replay of them compiles one
+    program and reproduces each row."""
     study = C.study(_cfg("sweep=ci_smoke", "sim.n_steps=2000", "sim.metric_every=10",
                          "sweep.space.axes=[{name: gains.c1, values: [0.7]}]"))
     r = lambda **kw: dataclasses.replace(PAPER_LITERAL, **kw)  # noqa: E731
@@ -131,3 +132,14 @@ def test_a_shared_program_gives_each_reading_the_bits_of_its_own_static_program(
         finals.append(tuple(rows["path_length"].to_numpy()))
     # the switches reached the law: every reading's robots took other paths
     assert len(set(finals)) == len(readings)
+
+    # a replay runs the sweep's program too (one for the three readings), with the row's bits
+    from swarm_jax.cli import replay as RP
+
+    RP._replay_program.cache_clear()
+    some = df[df["variant"] == 0]
+    done = RP.replay_variants(tmp_path, manifest, study, some, tmp_path / "replays",
+                              figures=False)
+    assert sorted(d["reading"] for d in done) == sorted(rd.name for rd in readings)
+    assert all(d["differs"] == [] for d in done), [(d["reading"], d["differs"]) for d in done]
+    assert RP._replay_program.cache_info().misses == 1

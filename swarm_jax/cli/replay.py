@@ -219,18 +219,21 @@ def _same_bits(a, b) -> bool:
 def _replay_program(model, sim, swept: tuple[str, ...], progress: bool = False):
     """The sweep's chunk function (:func:`swarm_jax.sweep.make_chunk_fn`) with the trajectory
     kept: parameters gathered inside the program, the batch padded to the rollout's lanes.
-    ``progress``: the program reports the steps done after every block
-    (:func:`swarm_jax.rollout.reporting`; the same bits)."""
+    ``model``: the program's reading, whose value switches come in as data as in the sweep
+    (``values``, :func:`swarm_jax.sweep.program.program_reading`). ``progress``: the program
+    reports the steps done after every block (:func:`swarm_jax.rollout.reporting`; the same
+    bits)."""
     import jax
 
     from swarm_jax.params import replace_flat
     from swarm_jax.rollout import jit, make_rollout
 
-    rollout = make_rollout(model, sim, progress=True) if progress else make_rollout(model, sim)
-
-    def replay(base, points: dict, scn, p_idx, s_idx):
+    def replay(base, points: dict, scn, p_idx, s_idx, values):
         over = {k: points[k][p_idx] for k in swept}
         params = replace_flat(base, **over) if over else base
+        reading = model if values is None else model.traced(values)
+        rollout = (make_rollout(reading, sim, progress=True) if progress
+                   else make_rollout(reading, sim))
         return rollout(params, jax.tree_util.tree_map(lambda x: x[s_idx], scn))
 
     return jit(replay)
@@ -283,6 +286,7 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
     from swarm_jax.names import leaf
     from swarm_jax.params import PARAM_NAMES, Params, as_arrays, flat_params, replace_flat
     from swarm_jax.rollout import reporting
+    from swarm_jax.sweep.program import program_reading
 
     every = study.sim.metric_every
     rec = record_every or max(every, round(RECORD_EVERY / every) * every)
@@ -319,11 +323,13 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
         L = sc.lanes
         rows_p = np.r_[np.arange(v), np.full(-(-v // L) * L - v, v - 1)]
         pts = {k: jnp.asarray(part[k].to_numpy()[rows_p], dtype) for k in swept}
-        fn = _replay_program(rd.model, sim, swept, progress)
+        key, values = program_reading(rd.model)  # the sweep's program and switch values
+        fn = _replay_program(key, sim, swept, progress)
         say(f"reading {rd.name}: compiling and running {v} variant{'' if v == 1 else 's'} "
             f"({len(rows_p)} lanes) ...")
         args = (as_arrays(base, dtype), pts, sc.batch, jnp.arange(len(rows_p), dtype=jnp.int32),
-                jnp.asarray(s_idx[rows_p], jnp.int32))
+                jnp.asarray(s_idx[rows_p], jnp.int32),
+                None if values is None else as_arrays(values, dtype))
         # one variant at a time (L = 1) reports each variant's steps in turn
         bar = (SimulatedTime(sim.n_steps, float(base.sim.dt), f"reading {rd.name}",
                              runs=len(rows_p) if L == 1 else 1) if progress else None)
@@ -376,7 +382,10 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
 
 def _what_replays(study, rows, sim) -> str:
     """The first line of ``swarm-replay`` for sweep variants: the study, the variants and
-    their readings, scenes and steps, the programs to compile (one per reading)."""
+    their readings, scenes and steps, the programs to compile (one per program reading, as in
+    the sweep: :func:`swarm_jax.sweep.program.program_reading`)."""
+    from swarm_jax.sweep.program import program_reading
+
     sc = study.scenarios
     readings = list(dict.fromkeys(rows["reading"]))
     scenes = []
@@ -387,12 +396,13 @@ def _what_replays(study, rows, sim) -> str:
         scenes.append(f"{name} ({n} robots, {m} obstacle points)")
     ids = sorted(set(int(k) for k in rows["variant"]))
     dt = float(study.base.sim.dt)
-    p = len(readings)
+    models = {rd.name: rd.model for rd in study.readings}
+    p = len({program_reading(models[r])[0] for r in readings})
     return (f"swarm-replay: {len(rows)} variant{'' if len(rows) == 1 else 's'} of study "
             f"{study.name} ({study.study_id}): ids {', '.join(map(str, ids))}; "
             f"reading{'' if p == 1 else 's'} {', '.join(readings)}; {', '.join(scenes)}; "
             f"{sim.n_steps} steps of {dt:g} s ({sim.n_steps * dt:g} s simulated); "
-            f"{p} program{'' if p == 1 else 's'} to compile (one per reading)")
+            f"{p} program{'' if p == 1 else 's'} to compile")
 
 
 def main(argv: list[str] | None = None) -> int:

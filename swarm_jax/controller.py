@@ -172,12 +172,6 @@ def obstacle_term(k: Kinematics, w: World, g: Gains, field_t, opts: ModelOptions
         return lax.complex(fx + damp * (k.vx - ovx), fy + damp * (k.vy - ovy))
 
     per_robot = sum_over(field, obstacles)
-    if not isinstance(opts.obstacle_sum, str):  # traced, in a study's program: 0 sum, 1 mean
-        # (params.VALUE_SWITCHES); both computed in full, then one selected
-        shared = sum_robots(per_robot)
-        mean = shared / jnp.maximum(w.rmask.sum(0), 1)
-        return jnp.broadcast_to(jnp.where(opts.obstacle_sum == 1, mean, shared),
-                                per_robot.shape)
     if opts.obstacle_sum == "own":
         return per_robot
     if opts.obstacle_sum == "neighbourhood":
@@ -299,11 +293,12 @@ class Controller(NamedTuple):
 
     ``neighbour_lists``: the law also takes ``obstacles=`` and ``robots=`` slots
     (:class:`Slots`) on the neighbour path; a law without them sees the whole world there too.
-    ``value_switches``: the law reads the reading's value switches
-    (:data:`swarm_jax.params.VALUE_SWITCHES`) through :func:`swarm_jax.fields.link_kd` and
-    :func:`swarm_jax.fields.signed` only, so that they may be traced numbers
-    (:class:`~swarm_jax.params.TracedValues`): a study then runs the readings that differ in
-    them alone with one program. A law without it gets them static, one program per reading.
+    ``value_switches``: the law takes the reading's value switches
+    (:data:`swarm_jax.params.VALUE_SWITCHES`) as traced numbers too
+    (:class:`~swarm_jax.params.TracedValues`), as the paper's does
+    (:func:`swarm_jax.fields.link_kd`, :func:`swarm_jax.fields.signed`): a study then runs the
+    readings that differ in them alone with one program. A law without it gets them static,
+    one program per reading.
     ``name`` is recorded beside results. Hashable (a static argument): define ``law`` once, at
     module level, so that a second ``Controller`` of it reuses the compiled program.
     """

@@ -224,14 +224,12 @@ class ModelOptions:
         :meth:`values`) and, with the rotational field off, the two rotation switches too (they
         decide nothing then). Readings with the same ``program()`` share one program."""
         default = ModelOptions()
-        moot = [f for f in VALUE_SWITCHES if self._is_value(f)]
-        moot += [] if self.rotation else list(_ROTATION_SWITCHES)
+        moot = VALUE_SWITCHES + (() if self.rotation else _ROTATION_SWITCHES)
         return dataclasses.replace(self, **{f: getattr(default, f) for f in moot})
 
     def values(self) -> SwitchValues:
         """The :data:`VALUE_SWITCHES` of this reading as numbers (:class:`SwitchValues`)."""
         return SwitchValues(
-            obstacle_sum=float(ObstacleSum.__args__.index(self.obstacle_sum)),  # 0 sum, 1 mean
             obstacle_damping_sign=float(self.obstacle_damping_sign),
             link_kd=float(LinkKd.__args__.index(self.link_kd)),
             link_kd_sign=-1.0 if self.link_kd_sign == "potential" else 1.0)
@@ -241,14 +239,7 @@ class ModelOptions:
         traced numbers inside a study's program (:class:`TracedValues`); the other switches
         stay static."""
         fixed = {f.name: getattr(self, f.name) for f in fields(self)}
-        traced = {f: v for f, v in dataclasses.asdict(values).items() if self._is_value(f)}
-        return TracedValues(**{**fixed, **traced})
-
-    def _is_value(self, switch: str) -> bool:
-        """Whether ``switch`` chooses a number in this reading (``obstacle_sum`` does in its
-        ``sum`` and ``mean`` readings only)."""
-        return switch in VALUE_SWITCHES and (switch != "obstacle_sum"
-                                             or self.obstacle_sum in _SHARED_SUMS)
+        return TracedValues(**{**fixed, **dataclasses.asdict(values)})
 
     def describe(self) -> str:
         """Compact one-line tag of the reading, recorded beside every result."""
@@ -262,22 +253,20 @@ class ModelOptions:
         return ", ".join(diff) if diff else "every equation as printed"
 
 
-#: The switches that choose a number, not a computation: whether eq. (11)'s shared obstacle
-#: term is the sum over the robots or their mean (reading 2; its ``own`` and
-#: ``neighbourhood`` readings are computations of their own), the sign of the obstacle damping
-#: (3), which formula gives k_d and its sign (7). Every other switch decides which
+#: The switches that choose a number, not a computation: the sign of the obstacle damping
+#: (reading 3), which formula gives k_d and its sign (7). Every other switch decides which
 #: computation the program does. A study's program takes a reading's value switches as data,
 #: so that the readings that differ in them alone share one compiled program
-#: (:meth:`ModelOptions.program`); a single run (:func:`swarm_jax.simulate`, a replay) keeps
-#: them static. Both give the same bits: a value switch picks with a select among values
-#: computed in full either way (a per-variant ``k_d`` or ``+-k_ov`` before the pair sums, the
-#: shared term after them), never inside a pair's arithmetic, whose fused multiply-adds stay
-#: those of the static program (tested, and on every reading of the interpretation study).
-#: ``own`` could not join them: selected against the shared term, it took other bits than in
-#: its own program (the robot's term then has two readers, and XLA fuses it otherwise).
-VALUE_SWITCHES: tuple[str, ...] = ("obstacle_sum", "obstacle_damping_sign", "link_kd",
-                                   "link_kd_sign")
-_SHARED_SUMS: tuple[str, ...] = ("sum", "mean")
+#: (:meth:`ModelOptions.program`); a single run (:func:`swarm_jax.simulate`) keeps them
+#: static. Both give the same bits: a value switch selects a per-variant scalar (``k_d``,
+#: ``+-k_ov``) before any pair is computed, so every operation on a pair, and the
+#: multiply-adds XLA:CPU contracts into FMAs by how it fuses them, stays that of the static
+#: program (tested on both pair paths, and on every reading of the interpretation study).
+#: Switches chosen later do not keep the bits: the norm of reading 5b selected per pair, and
+#: the shared term's ``sum`` or ``mean`` selected after the pair sums (on the neighbour lists
+#: with ``k_ov > 0``), each changed the last bits of some trajectories, so they stay
+#: computations.
+VALUE_SWITCHES: tuple[str, ...] = ("obstacle_damping_sign", "link_kd", "link_kd_sign")
 _ROTATION_SWITCHES: tuple[str, ...] = ("rotation_gain_force", "rotation_gain_norm")
 
 
@@ -286,7 +275,6 @@ class SwitchValues:
     """A reading's :data:`VALUE_SWITCHES` as numbers (:meth:`ModelOptions.values`): the data a
     study's program takes for them. Leaves are float scalars."""
 
-    obstacle_sum: float  # 0 sum, 1 mean (own and neighbourhood are static)
     obstacle_damping_sign: float  # +1 or -1
     link_kd: float  # index of the k_d formula in LinkKd (0 eq25_printed ... 2 zero_at_r0)
     link_kd_sign: float  # +1 "force", -1 "potential"
@@ -294,8 +282,8 @@ class SwitchValues:
 
 class TracedValues(ModelOptions):
     """A reading inside a study's program whose value switches are traced numbers
-    (:class:`SwitchValues`), made by :meth:`ModelOptions.traced`: the force laws read
-    ``link_kd`` as the index of its formula and the two signs as +-1 and pick with a select
+    (:class:`SwitchValues`), made by :meth:`ModelOptions.traced`: the paper's law reads
+    ``link_kd`` as the index of its formula and the two signs as +-1, and picks with a select
     (:func:`swarm_jax.fields.link_kd`, :func:`swarm_jax.fields.signed`). It lives only while a
     program is traced: it is never hashed, compared or recorded."""
 

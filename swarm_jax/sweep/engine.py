@@ -242,7 +242,7 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     n_written = 0
     timing["overflow_reruns"] = 0
     # readings that differ in parameters (limits=paper and limits=none) or value switches
-    # only (the k_d formula, the signs: swarm_jax.params.VALUE_SWITCHES) run one program:
+    # only (the signs, the k_d formula: swarm_jax.params.VALUE_SWITCHES) run one program:
     # compiled once, here, by its program's reading and options
     programs: dict[tuple, Callable] = {}
     for r in sorted({r for r, _ in todo}):

@@ -10,7 +10,8 @@ programs it compiles now: readings that differ only in value switches share one
 
 The second runs the study ``--run`` with the compilation cache off in a ``git archive`` of
 ``REV`` and in this tree, one after the other, each in its own process outside the checkout;
-prints each run's programs and its compile, run and wall seconds from its manifest; and
+prints each run's programs, its compile, run and wall seconds from its manifest and the
+process's peak resident memory; and
 compares the two tables with pandas' ``check_exact``, exiting 1 when they differ.
 """
 
@@ -43,6 +44,16 @@ print(json.dumps(out))
 """
 
 
+#: ``swarm-sweep`` in a process that reports its peak resident memory as it ends (the
+#: commands run their atexit functions before they exit: ``swarm_jax.cli.end_process``).
+SWEEP = """
+import atexit, resource, runpy, sys
+atexit.register(lambda: print("peak_rss_kb", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                              file=sys.stderr, flush=True))
+runpy.run_module("swarm_jax.cli.sweep", run_name="__main__", alter_sys=True)
+"""
+
+
 def _env(tree: Path) -> dict:
     return {**os.environ, "PYTHONPATH": str(tree), "JAX_PLATFORMS": "cpu",
             "SWARM_JAX_COMPILATION_CACHE": ""}
@@ -64,16 +75,17 @@ def counts() -> None:
 def run(tree: Path, sweep: str, out: Path, overrides: list[str]) -> dict:
     """Run ``swarm-sweep sweep=SWEEP`` from ``tree`` into ``out``; its manifest's timing."""
     t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-m", "swarm_jax.cli.sweep", f"sweep={sweep}",
+    r = subprocess.run([sys.executable, "-c", SWEEP, f"sweep={sweep}",
                         f"hydra.run.dir={out}", "execution.progress=false", *overrides],
                        env=_env(tree), capture_output=True, text=True, cwd=out.parent)
     wall = time.perf_counter() - t0
     if r.returncode:
         sys.exit(f"error: {tree}: {r.stderr[-2000:]}")
     timing = json.loads((out / "manifest.json").read_text())["timing"][-1]
+    rss = [line.split()[1] for line in r.stderr.splitlines() if line.startswith("peak_rss_kb")]
     return {"programs": timing["programs"], "compile": timing["compile_seconds"],
             "run": timing["run_seconds"], "study wall": timing["wall_seconds"],
-            "command": wall}
+            "command": wall, "peak GiB": int(rss[-1]) / 2 ** 20 if rss else float("nan")}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -99,7 +111,8 @@ def main(argv: list[str] | None = None) -> int:
             f = figures[label]
             print(f"{label:12s} {f['programs']:3d} programs: compile {f['compile']:6.1f} s, "
                   f"run {f['run']:5.1f} s, study {f['study wall']:6.1f} s, "
-                  f"command {f['command']:6.1f} s", flush=True)
+                  f"command {f['command']:6.1f} s, peak memory {f['peak GiB']:.1f} GiB",
+                  flush=True)
     a, b = tables.values()
     try:
         pd.testing.assert_frame_equal(a, b, check_exact=True)

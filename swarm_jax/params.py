@@ -239,7 +239,8 @@ class ModelOptions:
         traced numbers inside a study's program (:class:`TracedValues`); the other switches
         stay static."""
         fixed = {f.name: getattr(self, f.name) for f in fields(self)}
-        return TracedValues(**{**fixed, **dataclasses.asdict(values)})
+        traced = {f.name: getattr(values, f.name) for f in fields(values)}  # tracers as they are
+        return TracedValues(**{**fixed, **traced})
 
     def describe(self) -> str:
         """Compact one-line tag of the reading, recorded beside every result."""
@@ -251,6 +252,16 @@ class ModelOptions:
         diff = [f"{f.name}={getattr(self, f.name)}" for f in fields(self)
                 if getattr(self, f.name) != getattr(PAPER_LITERAL, f.name)]
         return ", ".join(diff) if diff else "every equation as printed"
+
+
+@_pytree_dataclass
+class SwitchValues:
+    """A reading's :data:`VALUE_SWITCHES` as numbers (:meth:`ModelOptions.values`): the data a
+    study's program takes for them. Leaves are float scalars; its fields name the switches."""
+
+    obstacle_damping_sign: float  # +1 or -1
+    link_kd: float  # index of the k_d formula in LinkKd (0 eq25_printed ... 2 zero_at_r0)
+    link_kd_sign: float  # +1 "force", -1 "potential"
 
 
 #: The switches that choose a number, not a computation: the sign of the obstacle damping
@@ -266,18 +277,8 @@ class ModelOptions:
 #: the shared term's ``sum`` or ``mean`` selected after the pair sums (on the neighbour lists
 #: with ``k_ov > 0``), each changed the last bits of some trajectories, so they stay
 #: computations.
-VALUE_SWITCHES: tuple[str, ...] = ("obstacle_damping_sign", "link_kd", "link_kd_sign")
+VALUE_SWITCHES: tuple[str, ...] = tuple(f.name for f in fields(SwitchValues))
 _ROTATION_SWITCHES: tuple[str, ...] = ("rotation_gain_force", "rotation_gain_norm")
-
-
-@_pytree_dataclass
-class SwitchValues:
-    """A reading's :data:`VALUE_SWITCHES` as numbers (:meth:`ModelOptions.values`): the data a
-    study's program takes for them. Leaves are float scalars."""
-
-    obstacle_damping_sign: float  # +1 or -1
-    link_kd: float  # index of the k_d formula in LinkKd (0 eq25_printed ... 2 zero_at_r0)
-    link_kd_sign: float  # +1 "force", -1 "potential"
 
 
 class TracedValues(ModelOptions):

@@ -11,6 +11,7 @@ scenario carries ``robot_mask`` and ``obstacle_mask`` and inactive entries exert
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, fields
 from typing import Literal
@@ -334,6 +335,11 @@ class ScenarioSpec:
     clutter_box: float = 140.0  # clutter: obstacles uniform in a square of this side
 
     def __post_init__(self):
+        # ranges and the centre given as lists are read as the tuples they stand for (checked
+        # below, and the spec stays hashable: the generators are cached by spec)
+        for f in fields(self):
+            if isinstance(getattr(self, f.name), list):
+                object.__setattr__(self, f.name, tuple(getattr(self, f.name)))
         if self.family not in FAMILIES:
             raise SwarmJaxError(
                 f"scenario.family must be one of {list(FAMILIES)}, got {self.family!r}")
@@ -481,7 +487,16 @@ def make_batch(spec: ScenarioSpec, seed: int, count: int) -> Scenario:
     if count < 1:
         raise SwarmJaxError(f"scenario.count must be >= 1, got {count}")
     keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(seed), i))(jnp.arange(count))
-    return jax.jit(jax.vmap(lambda k: make_scenario(k, spec)))(keys)
+    return _generator(spec)(keys)
+
+
+@functools.cache
+def _generator(spec: ScenarioSpec):
+    """The batched generator of ``spec``, ``keys (count, 2) -> Scenario``, one jitted function
+    per spec: a process that builds the same family twice (a study's scenario groups, a
+    notebook's cells, the tests) traces and compiles it once per count, not once per call (a
+    generator's program takes 2-3 s to compile on a 2-core CPU)."""
+    return jax.jit(jax.vmap(functools.partial(make_scenario, spec=spec)))
 
 
 # ------------------------------------------------------------------------------------------

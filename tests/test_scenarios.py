@@ -9,6 +9,7 @@ import pytest
 
 import swarm_jax as sj
 from swarm_jax import scenarios as S
+from swarm_jax.compiling import compile_clock
 from swarm_jax.params import DEFAULT_MODEL, Params, SimOptions
 from swarm_jax.rollout import simulate
 
@@ -58,7 +59,14 @@ def test_the_paper_cases_are_four_robots_and_the_corrected_u_differs_from_the_pr
 @pytest.mark.parametrize("family", ["u_trap", "open"])  # clutter: below; each one compiles
 def test_a_family_is_a_pure_function_of_its_seed(family):
     spec = S.ScenarioSpec(family=family, n_robots=3, n_obstacles=8)
-    a, b = S.make_batch(spec, 5, 2), S.make_batch(spec, 5, 2)  # one compiled program
+    a = S.make_batch(spec, 5, 2)
+    # an equal spec, built anew (its ranges as lists), runs the program the first call built:
+    # nothing is traced or compiled again in this process
+    again = S.ScenarioSpec(family=family, n_robots=3, n_obstacles=8,
+                           **{k: list(getattr(spec, k)) for k in ("center", "depth")})
+    with compile_clock() as clock:
+        b = S.make_batch(again, 5, 2)
+    assert clock.programs == 0 and again == spec
     for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
         assert np.array_equal(np.asarray(x), np.asarray(y))
     assert (a.n_robots, a.n_obstacles, S.batch_size(a)) == (3, 8, 2)

@@ -92,7 +92,9 @@ def test_a_variants_bits_do_not_depend_on_its_batch(x64, scenes96):
 
 
 def test_jit_equals_eager(batch):
-    rollout = make_rollout(DEFAULT_MODEL, SimOptions(n_steps=20, metric_every=10))
+    # two metric blocks (the carry between them too), of 5 steps: the eager run, one dispatch
+    # per operation, takes most of this test's time, in proportion to its steps
+    rollout = make_rollout(DEFAULT_MODEL, SimOptions(n_steps=10, metric_every=5))
     p = as_arrays(Params())
     scn = S.take(batch, 0)
     jitted = jax.jit(rollout)(p, scn).metrics

@@ -112,13 +112,9 @@ MEAN = "mean/per_obstacle/vector_sum/zero_at_r0/force/1"
 
 
 def _calibration_study():
-    from hydra import compose, initialize_config_dir
-
     from swarm_jax import config as C
 
-    C.register_calibrate_configs()
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        return C.study(compose(config_name="swarm_calibrate"))
+    return C.study(C.compose("swarm_calibrate"))
 
 
 def test_ties_go_to_the_least_departure_and_the_refinement_keeps_it():

@@ -5,25 +5,17 @@ import dataclasses
 import re
 
 import pytest
-from hydra import compose, initialize_config_dir
 
 from swarm_jax import config as C
 from swarm_jax import maps as MP
 from swarm_jax import scenarios as S
 from swarm_jax.cli.help import config_help, family_fields
-from swarm_jax.search.config import register_search_configs
 
 FAMILIES = [*S.PAPER_CASES, *S.FAMILIES, *MP.MAP_FAMILIES, "custom"]
 
 
 def _help(config_name: str, *overrides: str) -> str:
-    C.register_configs()
-    C.register_sweep_configs()
-    C.register_calibrate_configs()
-    register_search_configs()
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        cfg = compose(config_name=config_name, overrides=list(overrides),
-                      return_hydra_config=True)
+    cfg = C.compose(config_name, *overrides, return_hydra_config=True)
     return config_help(cfg).replace("$$", "$")
 
 

@@ -1,7 +1,8 @@
 """Configs compose, presets exist, and bad values are refused naming the key and the rule."""
 
+from functools import partial
+
 import pytest
-from hydra import compose, initialize_config_dir
 
 from swarm_jax import config as C
 from swarm_jax.params import (
@@ -17,15 +18,8 @@ from swarm_jax.params import (
 C.register_configs()
 
 
-def _compose(*overrides):
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        return compose(config_name="sim", overrides=list(overrides))
-
-
-def _compose_sweep(*overrides):
-    C.register_sweep_configs()
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        return compose(config_name="swarm_sweep", overrides=list(overrides))
+_compose = partial(C.compose, "sim")
+_compose_sweep = partial(C.compose, "swarm_sweep")
 
 
 def test_presets_match_python_constants():
@@ -187,3 +181,15 @@ def test_the_large_scene_study_runs_64_robot_scenes_on_the_lists_under_two_shari
     assert st.scenarios.batch.robot_x.shape[-1] == 64
     # "reached" must be reachable by an 8 x 8 lattice at r0 = 20 (its corners 99 from its centre)
     assert st.definition["metric"]["goal_radius"] == 120.0
+
+
+def test_compose_gives_every_apps_config_as_its_command_line_would():
+    # one entry point for Python: each app's schema is stored first, so any of them composes
+    for name, key in (("sim", "scenario"), ("swarm_sweep", "sweep"),
+                      ("swarm_calibrate", "calibration"), ("swarm_search", "search"),
+                      ("search_trial", "search_trial")):
+        assert key in C.compose(name), name
+    cfg = C.compose("swarm_sweep", "sweep=ci_smoke", "sim.n_steps=2000")
+    assert (cfg.sweep.name, cfg.sim.n_steps) == ("ci_smoke", 2000)
+    with pytest.raises(Exception, match="gains.c9"):
+        C.compose("sim", "gains.c9=1")

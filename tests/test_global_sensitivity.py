@@ -4,7 +4,6 @@ indices, the refusals of tables that are not the design, and the study configs."
 import numpy as np
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
 
 from swarm_jax import config as C
 from swarm_jax import global_sensitivity as G
@@ -105,9 +104,7 @@ def _sweep(name):
     """The composed ``sweep`` node of a study config (no scenario is built: cheap)."""
     from omegaconf import OmegaConf
 
-    C.register_sweep_configs()
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        cfg = compose(config_name="swarm_sweep", overrides=[f"sweep={name}"])
+    cfg = C.compose("swarm_sweep", f"sweep={name}")
     return OmegaConf.to_container(cfg.sweep, resolve=True)
 
 
@@ -140,10 +137,7 @@ def test_a_bad_design_study_is_refused_before_it_runs(override, message):
 
     from swarm_jax.space import SpaceError
 
-    C.register_sweep_configs()
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        cfg = compose(config_name="swarm_sweep",
-                      overrides=["sweep=global_sensitivity_ci", override])
+    cfg = C.compose("swarm_sweep", "sweep=global_sensitivity_ci", override)
     with pytest.raises(SpaceError, match="^" + re.escape(message)):
         C.study(cfg)
 

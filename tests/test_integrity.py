@@ -12,13 +12,13 @@ import signal
 import subprocess
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import jax
 import numpy as np
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
 
 from swarm_jax import config as C
 from swarm_jax import results as R
@@ -43,9 +43,7 @@ TINY = ["sweep=ci_smoke", "sim.n_steps=300", "sim.metric_every=10"]
 N = 28  # variants of TINY: 7 feasible points x 4 scenarios, one reading
 
 
-def _cfg(*overrides):
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        return compose(config_name="swarm_sweep", overrides=list(overrides))
+_cfg = partial(C.compose, "swarm_sweep")
 
 
 @pytest.fixture(scope="module")

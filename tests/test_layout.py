@@ -9,7 +9,6 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
 
 from swarm_jax import config as C
 from swarm_jax import rollout as RO
@@ -124,9 +123,7 @@ def test_a_replay_of_a_per_variant_study_equals_its_rows(tmp_path, monkeypatch):
     the smoke study's small scenes do): its definition records the layout, and replays of a
     few variants equal their rows bit for bit, the rows computed in chunks of 10 over the test
     run's two host devices (each device mapping over its share, ``shard_map``)."""
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        cfg = compose(config_name="swarm_sweep",
-                      overrides=["sweep=ci_smoke", "sim.n_steps=30", "sim.metric_every=10"])
+    cfg = C.compose("swarm_sweep", "sweep=ci_smoke", "sim.n_steps=30", "sim.metric_every=10")
     lanes = C.study(cfg)  # small scenes: the lane layout, recorded nowhere (ids unchanged)
     assert "batching" not in lanes.definition
     monkeypatch.setattr(RO, "LAYOUT_PAIRS", 1)

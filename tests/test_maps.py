@@ -8,7 +8,6 @@ import re
 import jax
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 from PIL import Image
 
 from swarm_jax import config as C
@@ -277,9 +276,7 @@ def test_bad_map_specs_are_refused_naming_the_key(tmp_path):
 
 
 def _compose(*overrides):
-    C.register_configs()
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        return compose(config_name="sim", overrides=list(overrides))
+    return C.compose("sim", *overrides)
 
 
 def test_the_scenario_configs_build_the_map_families(tmp_path):

@@ -354,19 +354,16 @@ def test_sweep_engine_reruns_overflows_whatever_the_chunking(tmp_path, monkeypat
     variants (counted in the manifest's timing) and the table is the same bits for chunks of
     5 and of 28, and equal to the dense path's within float tolerance."""
     import pandas as pd
-    from hydra import compose, initialize_config_dir
 
     from swarm_jax import config as C
     from swarm_jax.sweep import Execution, collect, run_study
 
-    C.register_sweep_configs()
     # the horizon of tests/test_sweep.py's studies (TINY there): the dense study is their
     # program, read from the test run's compilation cache where one of them compiled it
     tiny = ["sweep=ci_smoke", "sim.n_steps=300", "sim.metric_every=10"]
 
     def study(*extra):
-        with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-            return C.study(compose(config_name="swarm_sweep", overrides=tiny + list(extra)))
+        return C.study(C.compose("swarm_sweep", *tiny, *extra))
 
     sized = N.capacities_for
     # 2 robot slots: the smoke study's second scene starts with robots that have 3 partners

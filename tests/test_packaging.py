@@ -21,7 +21,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hydra import compose, initialize_config_dir
 
 import swarm_jax
 from swarm_jax import config as C
@@ -213,10 +212,8 @@ def test_apps_find_the_packaged_configs(short):
 
 
 def test_cpu_devices_default_to_the_core_count():
-    C.register_sweep_configs()
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        cfg = compose(config_name="swarm_sweep", overrides=["sweep=ci_smoke"])
-        explicit = compose(config_name="swarm_sweep", overrides=["execution.cpu_devices=3"])
+    cfg = C.compose("swarm_sweep", "sweep=ci_smoke")
+    explicit = C.compose("swarm_sweep", "execution.cpu_devices=3")
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     assert cfg.execution.cpu_devices == cores == C.cores()
     assert explicit.execution.cpu_devices == 3

@@ -7,7 +7,6 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from swarm_jax import config as C
@@ -21,9 +20,7 @@ C.register_sweep_configs()
 TINY = ["sweep=ci_smoke", "sim.n_steps=300", "sim.metric_every=10"]  # as tests/test_sweep.py
 
 
-def _compose(name, *overrides):
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        return compose(config_name=name, overrides=list(overrides))
+_compose = C.compose
 
 
 @pytest.fixture(scope="module")

@@ -99,16 +99,10 @@ def test_smooth_saturation_keeps_the_gradients_the_hard_clamp_loses():
 
 
 def test_the_config_key_reaches_the_study_its_id_and_its_limits_name():
-    from hydra import compose, initialize_config_dir
-
     from swarm_jax import config as C
 
-    C.register_sweep_configs()
-
     def study(*over):
-        with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-            return C.study(compose(config_name="swarm_sweep",
-                                   overrides=["sweep=ci_smoke", *over]))
+        return C.study(C.compose("swarm_sweep", "sweep=ci_smoke", *over))
 
     default, hard, smooth = study(), study("sim.saturation=hard"), study("sim.saturation=smooth")
     # the hard clamp stays out of the definition: the ids of the studies run before the option

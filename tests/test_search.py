@@ -7,11 +7,10 @@ import sys
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
+from swarm_jax import config as C
 from swarm_jax import scenarios as S
-from swarm_jax.config import CONFIG_DIR
 from swarm_jax.params import DEFAULT_MODEL, Params, SimOptions, replace_flat
 from swarm_jax.rollout import simulate
 from swarm_jax.search.objectives import Weights, pareto_front, point_objectives, rank
@@ -203,11 +202,7 @@ def test_evosax_refusals_in_one_line(problem, monkeypatch):
 
 def _compose(name, overrides):
     GlobalHydra.instance().clear()
-    from swarm_jax.search.config import register_search_configs
-
-    register_search_configs()
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return compose(name, overrides=overrides)
+    return C.compose(name, *overrides)
 
 
 TINY = ["sim.n_steps=100", "'train=[{name: tr, family: u_trap, count: 2, seed: 11}]'",
@@ -242,13 +237,9 @@ def test_swarm_search_end_to_end_and_best_gains_load(tmp_path):
     sim_cfg = _compose("sim", [f"hydra.searchpath=[file://{tmp_path}]", "gains=best"])
     assert sim_cfg.gains.c1 == pytest.approx(summary["best"]["gains.c1"])
     assert sim_cfg.gains.name == "best"
-    from swarm_jax.config import register_sweep_configs
-
-    register_sweep_configs()
     GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        sweep_cfg = compose("swarm_sweep", overrides=[f"hydra.searchpath=[file://{tmp_path}]",
-                                                      "gains=best", "sweep=ci_smoke"])
+    sweep_cfg = C.compose("swarm_sweep", f"hydra.searchpath=[file://{tmp_path}]", "gains=best",
+                          "sweep=ci_smoke")
     assert sweep_cfg.gains.c2 == pytest.approx(summary["best"]["gains.c2"])
 
 

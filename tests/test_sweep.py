@@ -6,12 +6,12 @@ import os
 import re
 import subprocess
 import sys
+from functools import partial
 from pathlib import Path
 
 import jax
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
 
 from swarm_jax import config as C
 from swarm_jax import results as R
@@ -22,9 +22,7 @@ C.register_sweep_configs()
 TINY = ["sweep=ci_smoke", "sim.n_steps=300", "sim.metric_every=10"]
 
 
-def _cfg(*overrides):
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        return compose(config_name="swarm_sweep", overrides=list(overrides))
+_cfg = partial(C.compose, "swarm_sweep")
 
 
 def _run(out, chunk, *overrides):

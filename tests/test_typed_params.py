@@ -8,7 +8,6 @@ import numpy as np
 import pandas as pd
 import pytest
 import xarray as xr
-from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
 from swarm_jax import config as C
@@ -20,12 +19,7 @@ from swarm_jax.sweep import Reading
 
 def _compose(name, *overrides):
     GlobalHydra.instance().clear()
-    C.register_sweep_configs()
-    from swarm_jax.search.config import register_search_configs
-
-    register_search_configs()
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        return compose(name, overrides=list(overrides))
+    return C.compose(name, *overrides)
 
 
 def test_value_reads_a_leaf_of_any_group_and_refuses_other_names():

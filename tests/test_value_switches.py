@@ -3,11 +3,11 @@ readings that differ in them alone share one compiled program in a study, with e
 own bits."""
 
 import dataclasses
+from functools import partial
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 
 from swarm_jax import config as C
 from swarm_jax import sweep as SW
@@ -27,9 +27,7 @@ from swarm_jax.sweep.study import Reading
 C.register_sweep_configs()
 
 
-def _cfg(*overrides):
-    with initialize_config_dir(config_dir=str(C.CONFIG_DIR), version_base="1.3"):
-        return compose(config_name="swarm_sweep", overrides=list(overrides))
+_cfg = partial(C.compose, "swarm_sweep")
 
 
 def test_program_keeps_the_computation_switches_and_values_the_numbers():

@@ -77,3 +77,26 @@ def register_sweep_configs() -> None:
 def register_calibrate_configs() -> None:
     register_configs()
     ConfigStore.instance().store(name="calibrate_schema", node=CalibrateAppConfig)
+
+
+def compose(config_name: str, *overrides: str, return_hydra_config: bool = False):
+    """The config the app ``config_name`` composes from ``overrides``, as its command line
+    would, without running it: ``sim`` (``swarm-sim``), ``swarm_sweep``, ``swarm_calibrate``,
+    ``swarm_search`` or ``search_trial``. For notebooks, scripts and tests::
+
+        study = C.study(C.compose("swarm_sweep", "sweep=ci_smoke", "sim.n_steps=2000"))
+
+    Every app's schema is stored first (:func:`register_configs` and its siblings), so any of
+    them composes. Outside a running Hydra app only (Hydra holds one config search at a
+    time); a wrong key or type raises Hydra's error naming it."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    from swarm_jax.search.config import register_search_configs  # it imports this package
+
+    register_sweep_configs()
+    register_calibrate_configs()
+    register_search_configs()
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return hydra_compose(config_name=config_name, overrides=list(overrides),
+                             return_hydra_config=return_hydra_config)

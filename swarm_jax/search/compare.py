@@ -37,10 +37,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import yaml
-from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
-from swarm_jax.config import CONFIG_DIR
+from swarm_jax.config import compose
 from swarm_jax.params import flat_params
 from swarm_jax.search import config as SC
 from swarm_jax.search.problem import SearchError
@@ -49,9 +48,7 @@ from swarm_jax.search.strategies import STRATEGIES, check_budget, run_search
 
 def _compose(name: str, overrides: list[str]):
     GlobalHydra.instance().clear()
-    SC.register_search_configs()
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return compose(name, overrides=overrides)
+    return compose(name, *overrides)
 
 
 def run_optuna(study: str, budget: int, axes, out: Path, extra: list[str], seed: int = 0):

@@ -4,10 +4,12 @@
 
 Compiles ``--programs`` rollout programs of the paper's U-trap (64 variants, 200 steps, each
 under another reading, so that each is its own program; the compilation cache off) in one
-process, printing the process's memory maps (lines of ``/proc/self/maps``) after each and once
-more after every reference to them is dropped, and ``vm.max_map_count``. A process that holds
+process, printing the process's memory maps (lines of ``/proc/self/maps``) after each, once
+more after every reference to them is dropped, and after the sweep engine's release of its
+programs (``jax.clear_caches``), and ``vm.max_map_count``. A process that holds
 more programs than the limit allows fails in LLVM with "Cannot allocate memory": what a study
-of one program per reading once met with the calibration's 144 readings. Linux only.
+of one program per reading once met with the calibration's 144 readings; a study now releases
+its programs past ``swarm_jax.sweep.engine.PROGRAMS_HELD``. Linux only.
 """
 
 from __future__ import annotations
@@ -59,6 +61,11 @@ def main(argv: list[str] | None = None) -> int:
     held.clear()
     gc.collect()
     print(f"every reference dropped: {_maps()} maps", flush=True)
+    from swarm_jax.sweep import engine
+
+    engine._release_programs()  # what a study does past engine.PROGRAMS_HELD programs
+    gc.collect()
+    print(f"after the sweep engine's release (JAX's caches cleared): {_maps()} maps", flush=True)
     return 0
 
 

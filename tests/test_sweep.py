@@ -296,3 +296,37 @@ def test_merge_refuses_shards_of_different_studies(tmp_path):
                   log=lambda _: None)
     with pytest.raises(StudyError, match="different studies"):
         R.merge_shards(Path(tmp_path))
+
+
+def test_readings_run_program_by_program_and_released_programs_keep_the_bits(tmp_path,
+                                                                            monkeypatch):
+    """A study's readings run grouped by program, and past ``PROGRAMS_HELD`` programs the
+    engine releases those it is done with (each keeps memory maps until JAX's caches drop
+    it: about 100 programs fill a Linux process); the table is the same bits either way."""
+    import dataclasses
+
+    from swarm_jax.sweep import engine
+
+    study = C.study(_cfg(*TINY, "sweep.space.axes=[{name: gains.c1, values: [0.7]}]"))
+    m = study.readings[0].model
+    study = dataclasses.replace(study, readings=(
+        SW.Reading("default", m),
+        SW.Reading("no_rotation", dataclasses.replace(m, rotation=False)),  # its own program
+        SW.Reading("kd_potential", dataclasses.replace(m, link_kd_sign="potential")),
+    ))
+    released = []
+    monkeypatch.setattr(engine, "PROGRAMS_HELD", 1)
+    monkeypatch.setattr(engine, "_release_programs",
+                        lambda real=engine._release_programs: (released.append(1), real()))
+    held = run_study(study, tmp_path / "held_1", Execution(chunk_size=16, progress=False),
+                     log=lambda _: None)
+    # default and kd_potential (a value switch apart) ran one after the other, then one
+    # release before no_rotation's program: two programs built, not three
+    assert held["timing"][-1]["programs"] == 2 and released == [1]
+    monkeypatch.undo()
+    kept = run_study(study, tmp_path / "kept", Execution(chunk_size=16, progress=False),
+                     log=lambda _: None)
+    assert kept["timing"][-1]["programs"] == 2
+    a, b = collect(tmp_path / "held_1"), collect(tmp_path / "kept")
+    assert list(a["reading"].unique()) == ["default", "no_rotation", "kd_potential"]
+    pd.testing.assert_frame_equal(a, b, check_exact=True)

@@ -215,6 +215,21 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
     return manifest
 
 
+#: Compiled programs a study holds in one process before it releases those it is done with.
+#: On Linux each keeps about 600 memory maps until JAX's caches drop it (``python -m
+#: benchmarks.memory_maps``) and a process may have ``vm.max_map_count`` of them (65 530 by
+#: default): about 100 programs, past which LLVM fails with "Cannot allocate memory".
+PROGRAMS_HELD = 32
+
+
+def _release_programs() -> None:
+    """Drop every compiled program this process holds: the chunk functions kept per process
+    and JAX's caches, which keep the executables (and their memory maps). A program needed
+    again is compiled again, or read from the persistent compilation cache, with its bits."""
+    _chunk_program.cache_clear()
+    jax.clear_caches()
+
+
 def _program_key(study: Study, r: int) -> ModelOptions:
     """The reading that names reading ``r``'s compiled program (:func:`program_reading`)."""
     return program_reading(study.readings[r].model, study.controller)[0]
@@ -243,15 +258,25 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     timing["overflow_reruns"] = 0
     # readings that differ in parameters (limits=paper and limits=none) or value switches
     # only (the signs, the k_d formula: swarm_jax.params.VALUE_SWITCHES) run one program:
-    # compiled once, here, by its program's reading and options
+    # compiled once, here, by its program's reading and options. A program's readings run
+    # one after another (programs in the order they first appear), so that each program is
+    # used in one stretch and those done can be released (PROGRAMS_HELD); the table's order
+    # is the readings' whatever order they ran in
     programs: dict[tuple, Callable] = {}
-    for r in sorted({r for r, _ in todo}):
+    readings = sorted({r for r, _ in todo})
+    first: dict[ModelOptions, int] = {}
+    for r in readings:
+        first.setdefault(_program_key(study, r), r)
+    for r in sorted(readings, key=lambda r: first[_program_key(study, r)]):
         rd = study.readings[r]
         key, values = program_reading(rd.model, study.controller)
         values = None if values is None else as_arrays(values, dtype)
         base = as_arrays(study.reading_params[r], dtype)
         columns = flat_params(study.reading_params[r])  # the table's parameter columns
         sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
+        if (key, sim) not in programs and len(programs) >= PROGRAMS_HELD:
+            programs.clear()  # those done (the readings run program by program)
+            _release_programs()
         fn, _, bat = _chunk_program(key, sim, tuple(points), devices, study.controller,
                                     study.scenarios.batching)
         if (key, sim) not in programs:

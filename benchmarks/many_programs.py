@@ -1,0 +1,75 @@
+"""A study of more compiled programs than one process could once hold: the calibration grid
+with every reading its own program.
+
+    python -m benchmarks.many_programs [--sweep calibration] [-- OVERRIDE ...]
+
+Runs ``sweep=calibration`` (144 readings) in this process, the compilation cache off, under a
+copy of the paper's law that takes the reading switches static
+(``Controller(value_switches=False)``): one program per reading, as every study compiled
+before the value switches. Each compiled program keeps about 600 memory maps until JAX's
+caches drop it (``python -m benchmarks.memory_maps``), and ``vm.max_map_count`` (65 530 by
+default) allows about 108: on this study the sweep engine then stopped in LLVM with "Cannot
+allocate memory". It now releases the programs it is done with past
+``swarm_jax.sweep.engine.PROGRAMS_HELD``. Prints each release with the process's memory maps
+before and after it, the peak, the programs built and the study's times. Overrides (after
+``--``) go to the study's config, e.g. ``sim.n_steps=2000`` for a shorter run (compiling
+takes the same time). Linux only (``/proc/self/maps``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+import tempfile
+import time
+
+
+def _maps() -> int:
+    with open("/proc/self/maps") as f:
+        return sum(1 for _ in f)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sweep", default="calibration")
+    ap.add_argument("overrides", nargs="*")
+    args = ap.parse_args(argv)
+    os.environ["SWARM_JAX_COMPILATION_CACHE"] = ""
+    os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+    from swarm_jax import config as C
+    from swarm_jax.controller import Controller, paper_law
+    from swarm_jax.sweep import Execution, collect, engine, run_study
+
+    study = C.study(C.compose("swarm_sweep", f"sweep={args.sweep}", *args.overrides))
+    study = dataclasses.replace(study, controller=Controller("paper_static", paper_law))
+    release, peak = engine._release_programs, [_maps()]
+
+    def counted_release():
+        before = _maps()
+        release()
+        peak[0] = max(peak[0], before)
+        print(f"release after {engine.PROGRAMS_HELD} programs: {before} -> {_maps()} memory "
+              "maps", flush=True)
+
+    engine._release_programs = counted_release
+    limit = open("/proc/sys/vm/max_map_count").read().strip()
+    print(f"{args.sweep}: {len(study.readings)} readings, one program each; vm.max_map_count "
+          f"{limit}; memory maps at the start {_maps()}", flush=True)
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as out:
+        manifest = run_study(study, out, Execution(progress=False), log=lambda _: None)
+        rows = len(collect(out))
+    wall = time.perf_counter() - t0
+    peak[0] = max(peak[0], _maps())
+    t = manifest["timing"][-1]
+    print(f"complete: {manifest['complete']}, {rows} rows; {t['programs']} programs built, "
+          f"compile {t['compile_seconds']:.1f} s, run {t['run_seconds']:.1f} s, study "
+          f"{wall:.1f} s; peak memory maps {peak[0]} (at a release or the end)", flush=True)
+    return 0 if manifest["complete"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,17 +1,19 @@
 """A study of more compiled programs than one process could once hold: the calibration grid
 with every reading its own program.
 
-    python -m benchmarks.many_programs [--sweep calibration] [-- OVERRIDE ...]
+    python -m benchmarks.many_programs [--sweep calibration] [--held N] [-- OVERRIDE ...]
 
 Runs ``sweep=calibration`` (144 readings) in this process, the compilation cache off, under a
 copy of the paper's law that takes the reading switches static
 (``Controller(value_switches=False)``): one program per reading, as every study compiled
 before the value switches. Each compiled program keeps about 600 memory maps until JAX's
-caches drop it (``python -m benchmarks.memory_maps``), and ``vm.max_map_count`` (65 530 by
-default) allows about 108: on this study the sweep engine then stopped in LLVM with "Cannot
-allocate memory". It now releases the programs it is done with past
-``swarm_jax.sweep.engine.PROGRAMS_HELD``. Prints each release with the process's memory maps
-before and after it, the peak, the programs built and the study's times. Overrides (after
+caches drop it (``python -m benchmarks.memory_maps``), against ``vm.max_map_count`` (65 530 by
+default); the engine, which kept every program of a study, stopped on this study in LLVM with
+"Cannot allocate memory". It now releases the programs it is done with past
+``swarm_jax.sweep.engine.PROGRAMS_HELD`` (``--held`` sets it for the run: ``--held 1000``
+keeps them all, as before). Prints each release
+with the process's memory maps before and after it, the peak (sampled every 0.5 s), the
+programs built and the study's times. Overrides (after
 ``--``) go to the study's config, e.g. ``sim.n_steps=2000`` for a shorter run (compiling
 takes the same time). Linux only (``/proc/self/maps``).
 """
@@ -23,6 +25,7 @@ import dataclasses
 import os
 import sys
 import tempfile
+import threading
 import time
 
 
@@ -34,6 +37,8 @@ def _maps() -> int:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sweep", default="calibration")
+    ap.add_argument("--held", type=int, default=0,
+                    help="engine.PROGRAMS_HELD for this run (0: the engine's own)")
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
     os.environ["SWARM_JAX_COMPILATION_CACHE"] = ""
@@ -45,16 +50,22 @@ def main(argv: list[str] | None = None) -> int:
 
     study = C.study(C.compose("swarm_sweep", f"sweep={args.sweep}", *args.overrides))
     study = dataclasses.replace(study, controller=Controller("paper_static", paper_law))
-    release, peak = engine._release_programs, [_maps()]
+    if args.held:
+        engine.PROGRAMS_HELD = args.held
+    release, peak, done = engine._release_programs, [_maps()], threading.Event()
 
     def counted_release():
         before = _maps()
         release()
-        peak[0] = max(peak[0], before)
         print(f"release after {engine.PROGRAMS_HELD} programs: {before} -> {_maps()} memory "
               "maps", flush=True)
 
+    def watch():  # the maps come and go within a program's compile: sampled, not at releases
+        while not done.wait(0.5):
+            peak[0] = max(peak[0], _maps())
+
     engine._release_programs = counted_release
+    threading.Thread(target=watch, daemon=True).start()
     limit = open("/proc/sys/vm/max_map_count").read().strip()
     print(f"{args.sweep}: {len(study.readings)} readings, one program each; vm.max_map_count "
           f"{limit}; memory maps at the start {_maps()}", flush=True)
@@ -63,11 +74,11 @@ def main(argv: list[str] | None = None) -> int:
         manifest = run_study(study, out, Execution(progress=False), log=lambda _: None)
         rows = len(collect(out))
     wall = time.perf_counter() - t0
-    peak[0] = max(peak[0], _maps())
+    done.set()
     t = manifest["timing"][-1]
     print(f"complete: {manifest['complete']}, {rows} rows; {t['programs']} programs built, "
           f"compile {t['compile_seconds']:.1f} s, run {t['run_seconds']:.1f} s, study "
-          f"{wall:.1f} s; peak memory maps {peak[0]} (at a release or the end)", flush=True)
+          f"{wall:.1f} s; peak memory maps {peak[0]} (sampled every 0.5 s)", flush=True)
     return 0 if manifest["complete"] else 1
 
 

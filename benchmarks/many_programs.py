@@ -27,11 +27,9 @@ import sys
 import tempfile
 import threading
 import time
+from pathlib import Path
 
-
-def _maps() -> int:
-    with open("/proc/self/maps") as f:
-        return sum(1 for _ in f)
+from benchmarks.memory_maps import _maps
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
 
     engine._release_programs = counted_release
     threading.Thread(target=watch, daemon=True).start()
-    limit = open("/proc/sys/vm/max_map_count").read().strip()
+    limit = Path("/proc/sys/vm/max_map_count").read_text().strip()
     print(f"{args.sweep}: {len(study.readings)} readings, one program each; vm.max_map_count "
           f"{limit}; memory maps at the start {_maps()}", flush=True)
     t0 = time.perf_counter()

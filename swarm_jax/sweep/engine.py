@@ -263,11 +263,9 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     # used in one stretch and those done can be released (PROGRAMS_HELD); the table's order
     # is the readings' whatever order they ran in
     programs: dict[tuple, Callable] = {}
-    readings = sorted({r for r, _ in todo})
-    first: dict[ModelOptions, int] = {}
-    for r in readings:
-        first.setdefault(_program_key(study, r), r)
-    for r in sorted(readings, key=lambda r: first[_program_key(study, r)]):
+    keys = {r: _program_key(study, r) for r in sorted({r for r, _ in todo})}
+    order = {k: i for i, k in enumerate(dict.fromkeys(keys.values()))}  # first appearance
+    for r in sorted(keys, key=lambda r: order[keys[r]]):
         rd = study.readings[r]
         key, values = program_reading(rd.model, study.controller)
         values = None if values is None else as_arrays(values, dtype)

@@ -11,6 +11,8 @@ engine's timing both count.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import threading
 from dataclasses import dataclass
 
 #: JAX's events (``jax.monitoring``) for the stages of building a program.
@@ -31,13 +33,20 @@ class CompileClock:
     seconds: float = 0.0
     programs: int = 0
     cached: int = 0
+    #: the thread whose events count: JAX reports them in the thread that builds the
+    #: program, and a study builds several at once in threads (swarm_jax.sweep.building)
+    thread: int = dataclasses.field(default_factory=threading.get_ident)
 
     def __call__(self, event: str, duration: float, **_) -> None:
+        if threading.get_ident() != self.thread:
+            return
         if event in _COMPILE_EVENTS:
             self.seconds += duration
             self.programs += event == _COMPILE_EVENTS[-1]
 
     def hit(self, event: str, **_) -> None:
+        if threading.get_ident() != self.thread:
+            return
         self.cached += event == _CACHE_HIT
 
     def building(self, noun: bool = False) -> str:
@@ -65,8 +74,8 @@ class CompileClock:
 
 @contextlib.contextmanager
 def compile_clock():
-    """A :class:`CompileClock` counting while the block runs (``jax.monitoring`` listeners,
-    removed on exit)."""
+    """A :class:`CompileClock` counting while the block runs, the programs this thread builds
+    (``jax.monitoring`` listeners, removed on exit)."""
     import jax.monitoring
 
     clock = CompileClock()

@@ -68,12 +68,21 @@ def record_run(cfg: DictConfig, out_dir: Path, manifest: dict) -> None:
 def building(timing: dict) -> str:
     """``compile 5.1 s (1 program)``, or ``loading 0.9 s (1 program read from the compilation
     cache)``, or both counted, for a run's ``timing`` record of the manifest
-    (:meth:`swarm_jax.compiling.CompileClock.building`)."""
+    (:meth:`swarm_jax.compiling.CompileClock.building`): the seconds the study waited for its
+    programs, and, when it built some while others compiled or ran, the seconds they took
+    (``compile 40.2 s (13 programs), 79.5 s of building, up to 2 at once``)."""
     from swarm_jax.compiling import CompileClock
 
     clock = CompileClock(seconds=timing["compile_seconds"], programs=timing.get("programs", 0),
                          cached=timing.get("programs_from_compilation_cache", 0))
-    return clock.building(noun=True)
+    text = clock.building(noun=True)
+    built = timing.get("build_seconds")
+    if built is not None and built > timing["compile_seconds"] + 0.05:
+        # programs built in threads while others compiled or ran (swarm_jax.sweep.building):
+        # the study waited the first figure, the programs took the second
+        text += (f", {built:.1f} s of building, up to {timing.get('compiles_at_once')} at "
+                 "once")
+    return text
 
 
 def run(cfg: DictConfig, out_dir: Path) -> dict:

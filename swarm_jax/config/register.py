@@ -3,7 +3,6 @@ app schemas stored in Hydra's ConfigStore."""
 
 from __future__ import annotations
 
-import os
 import textwrap
 from pathlib import Path
 
@@ -12,6 +11,7 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
 from swarm_jax.config.schemas import CalibrateAppConfig, SimAppConfig, SweepAppConfig
+from swarm_jax.sweep.building import cores
 
 #: Python package holding the Hydra configs; it ships in the wheel with every YAML file.
 CONFIG_MODULE = "swarm_jax.conf"
@@ -20,15 +20,6 @@ CONFIG_MODULE = "swarm_jax.conf"
 CONFIG_PATH = f"pkg://{CONFIG_MODULE}"
 #: The same directory on disk, for ``hydra.initialize_config_dir(config_dir=str(CONFIG_DIR))``.
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "conf"
-
-
-def cores() -> int:
-    """The CPU cores this process may run on (its affinity mask where the OS has one): the
-    value of ``${swarm_jax.cores:}``, the default of ``execution.cpu_devices``."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # no affinity mask on this OS (macOS)
-        return os.cpu_count() or 1
 
 
 def group_help(choices) -> str:

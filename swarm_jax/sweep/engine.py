@@ -16,7 +16,6 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from swarm_jax.compiling import compile_clock
 from swarm_jax.metrics import METRIC_NAMES
 from swarm_jax.params import (
     ModelOptions,
@@ -24,6 +23,7 @@ from swarm_jax.params import (
     flat_params,
     limits_name,
 )
+from swarm_jax.sweep.building import Programs
 from swarm_jax.sweep.files import (
     MANIFEST,
     OUTPUTS,
@@ -262,71 +262,82 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     # one after another (programs in the order they first appear), so that each program is
     # used in one stretch and those done can be released (PROGRAMS_HELD); the table's order
     # is the readings' whatever order they ran in
-    programs: dict[tuple, Callable] = {}
     keys = {r: _program_key(study, r) for r in sorted({r for r, _ in todo})}
     order = {k: i for i, k in enumerate(dict.fromkeys(keys.values()))}  # first appearance
+    plan = []  # per reading, in the order they run: what its program and chunks take
     for r in sorted(keys, key=lambda r: order[keys[r]]):
-        rd = study.readings[r]
-        key, values = program_reading(rd.model, study.controller)
+        key, values = program_reading(study.readings[r].model, study.controller)
         values = None if values is None else as_arrays(values, dtype)
         base = as_arrays(study.reading_params[r], dtype)
-        columns = flat_params(study.reading_params[r])  # the table's parameter columns
         sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
-        if (key, sim) not in programs and len(programs) >= PROGRAMS_HELD:
-            programs.clear()  # those done (the readings run program by program)
-            _release_programs()
-        fn, _, bat = _chunk_program(key, sim, tuple(points), devices, study.controller,
+        plan.append((r, (key, sim), values, base))
+    first: dict = {}  # each program, in the order it is needed, and its first reading's data
+    for _, prog, values, base in plan:
+        first.setdefault(prog, (values, base))
+
+    def build(prog):  # lowered with its first reading's parameters (any reading's would do)
+        fn, _, bat = _chunk_program(*prog, tuple(points), devices, study.controller,
                                     study.scenarios.batching)
-        if (key, sim) not in programs:
-            idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
-            t0 = time.perf_counter()
-            if bar is not None:  # the bar says why it stands still
+        idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
+        values, base = first[prog]
+        return lambda: fn.lower(base, pts, study.scenarios.batch, idx0, idx0, study.own,
+                                values).compile()
+
+    # the next programs compile in threads while this one compiles or runs (building.py);
+    # past PROGRAMS_HELD those done are released (each keeps its memory maps until then)
+    with Programs(list(first), build, PROGRAMS_HELD, lambda: _release_programs()) as programs:
+        for r, (key, sim), values, base in plan:
+            rd = study.readings[r]
+            columns = flat_params(study.reading_params[r])  # the table's parameter columns
+            _, _, bat = _chunk_program(key, sim, tuple(points), devices, study.controller,
+                                       study.scenarios.batching)
+            if bar is not None and not programs.ready((key, sim)):  # why the bar stands still
                 bar.set_postfix_str(f"compiling reading {rd.name}")
-            with compile_clock() as clock:  # compiled, or read back from the persistent cache
-                programs[key, sim] = fn.lower(base, pts, study.scenarios.batch, idx0, idx0,
-                                              study.own, values).compile()
-            timing["compile_seconds"] += time.perf_counter() - t0
-            timing["programs"] += 1
-            timing["programs_from_compilation_cache"] += clock.cached > 0
-        compiled = programs[key, sim]
-        if bar is not None:
-            bar.set_postfix_str(f"reading {rd.name}")
-        for rr, k in todo:
-            if rr != r:
-                continue
-            v = np.arange(k * C, min((k + 1) * C, n_var))
-            vp = np.concatenate([v, np.full(C_pad - len(v), v[-1])])  # pad with a repeat
-            t0 = time.perf_counter()
-            out = compiled(base, pts, study.scenarios.batch,
-                           jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
-                           jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), study.own,
-                           values)
-            if sim.neighbours == "cells":
-                out, overflow = out
-                host = {f: np.array(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
-                timing["overflow_reruns"] += _rerun_overflows(
-                    host, np.asarray(overflow)[: len(v)], v, key, sim, tuple(points),
-                    devices, base, pts, study.scenarios, n_s, study.controller, study.own,
-                    values)
-            else:
-                host = {f: np.asarray(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
-            t1 = time.perf_counter()
-            df = _variant_frame(study, r, points, v, host, columns)
-            data = parquet_bytes(df)
-            fname = chunk_name(r, k)
-            atomic_write_bytes(out_dir / "chunks" / fname, data)
-            n_written += 1
-            _fault("after_chunk_file", n_written)
-            manifest["chunks"][fname] = {"file": fname, "reading": rd.name, "chunk": k,
-                                         "rows": len(v), "sha256": sha256(data),
-                                         "seconds": t1 - t0}
-            write_manifest(out_dir, manifest)
-            _fault("after_manifest", n_written)
-            timing["run_seconds"] += t1 - t0
-            timing["io_seconds"] += time.perf_counter() - t1
-            timing["variants"] += len(v)
+            compiled = programs.get((key, sim)).compiled
             if bar is not None:
-                bar.update(len(v))
+                bar.set_postfix_str(f"reading {rd.name}")
+            for rr, k in todo:
+                if rr != r:
+                    continue
+                v = np.arange(k * C, min((k + 1) * C, n_var))
+                vp = np.concatenate([v, np.full(C_pad - len(v), v[-1])])  # pad with a repeat
+                t0 = time.perf_counter()
+                out = compiled(base, pts, study.scenarios.batch,
+                               jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
+                               jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), study.own,
+                               values)
+                if sim.neighbours == "cells":
+                    out, overflow = out
+                    host = {f: np.array(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
+                    timing["overflow_reruns"] += _rerun_overflows(
+                        host, np.asarray(overflow)[: len(v)], v, key, sim, tuple(points),
+                        devices, base, pts, study.scenarios, n_s, study.controller, study.own,
+                        values)
+                else:
+                    host = {f: np.asarray(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
+                t1 = time.perf_counter()
+                df = _variant_frame(study, r, points, v, host, columns)
+                data = parquet_bytes(df)
+                fname = chunk_name(r, k)
+                atomic_write_bytes(out_dir / "chunks" / fname, data)
+                n_written += 1
+                _fault("after_chunk_file", n_written)
+                manifest["chunks"][fname] = {"file": fname, "reading": rd.name, "chunk": k,
+                                             "rows": len(v), "sha256": sha256(data),
+                                             "seconds": t1 - t0}
+                write_manifest(out_dir, manifest)
+                _fault("after_manifest", n_written)
+                timing["run_seconds"] += t1 - t0
+                timing["io_seconds"] += time.perf_counter() - t1
+                timing["variants"] += len(v)
+                if bar is not None:
+                    bar.update(len(v))
+        # the seconds the study waited for its programs, and those their threads spent
+        timing["compile_seconds"] = programs.waited
+        timing["build_seconds"] = programs.seconds
+        timing["programs"] = programs.built
+        timing["programs_from_compilation_cache"] = programs.cached
+        timing["compiles_at_once"] = programs.ahead
     if bar is not None:
         bar.close()
     timing["wall_seconds"] = time.perf_counter() - t_wall

@@ -1,5 +1,5 @@
 """Redraw the calibrated winner's Figs. 6-8 from a calibration's ``contenders.csv``, without
-rerunning the calibration study (an hour).
+rerunning the calibration study (about 7 min on a 2-core CPU).
 
     python docs/calibrated_figures.py docs/calibration outputs/figures/calibration_figures
 

@@ -101,7 +101,7 @@ search search_u_trap search_study=u_trap_c1c2 search=grid search.grid_num=10 bud
 search search_link_gains search_study=link_gains search=sobol budget=64 front_top=3
 
 if [[ "${1:-}" == "--calibrate" ]]; then
-    swarm-calibrate hydra.run.dir="$OUT/calibration"   # the full grid (about 47 min)
+    swarm-calibrate hydra.run.dir="$OUT/calibration"   # the full grid (about 7 min)
     # the rerun with the formation criterion (a few minutes), 'left' read as the heading's turn
     # (the preset's ranking), then the same runs ranked under the figure's left (copied: the
     # study is complete there, so only the ranking, robustness and figures are redone)

@@ -138,7 +138,7 @@ def _calibrate(cfg: DictConfig, out_dir: Path, execution) -> dict:
     c = cfg.calibration
     study = C.study(cfg)
     log.info("swarm-calibrate: the calibration study, then up to %d refinement(s) round the "
-             "best, %sthe winner's Figs. 6-8 (about an hour on a 2-core CPU; each stage is "
+             "best, %sthe winner's Figs. 6-8 (about 7 min on a 2-core CPU; each stage is "
              "resumable)", c.refine_rounds,
              f"the winner's robustness ({c.copies} perturbed starts), " if c.robustness else "")
     with stage_of(log.info, "the calibration study"):

@@ -57,5 +57,5 @@ hydra:
       reruns the winner (other steps, RK4, float64, new starts) and draws its Figs. 6-8.
       Resumable: the same command into the same hydra.run.dir computes only what is missing.
 
-        swarm-calibrate                                  # about an hour on a 2-core CPU
+        swarm-calibrate                                  # about 7 min on a 2-core CPU
         swarm-calibrate sweep=calibration_formation calibration.refine_rounds=0   # minutes

@@ -24,7 +24,8 @@ options and errors), :mod:`~swarm_jax.sweep.program` (the compiled chunk functio
 :mod:`~swarm_jax.sweep.files` and :mod:`~swarm_jax.sweep.manifest` (the directory's files),
 :mod:`~swarm_jax.sweep.layout` (chunks, shards, verification, the table),
 :mod:`~swarm_jax.sweep.lock` (the writer's lock), :mod:`~swarm_jax.sweep.engine` (running a
-study) and :mod:`~swarm_jax.sweep.reruns` (the neighbour-list overflow reruns). Every public
+study), :mod:`~swarm_jax.sweep.building` (its programs compiled ahead, in threads) and
+:mod:`~swarm_jax.sweep.reruns` (the neighbour-list overflow reruns). Every public
 name is importable from ``swarm_jax.sweep``.
 """
 
@@ -68,7 +69,7 @@ from swarm_jax.sweep.study import (
 
 # The modules first: pdoc lists as submodules of a package only the names in its __all__.
 __all__ = [
-    "engine", "files", "layout", "lock", "manifest", "program", "reruns", "study",
+    "building", "engine", "files", "layout", "lock", "manifest", "program", "reruns", "study",
     "Execution", "LOCK", "Layout", "MANIFEST", "MAX_STUDY_ROWS", "OUTPUTS",
     "PartialStudyWarning", "RESULTS", "ROW_BYTES", "Reading", "ScenarioSet", "Study",
     "StudyError", "atomic_write_bytes", "check_writable", "chunk_name", "collect",

@@ -99,3 +99,10 @@ def test_a_compile_clock_counts_the_programs_of_its_own_thread():
     with compile_clock() as main:
         jax.jit(lambda x: jnp.cos(x) * 5).lower(np.float32(5)).compile()
     assert main.programs == 1
+
+
+def test_a_program_asked_for_after_its_release_is_built_again_and_counted():
+    b = _Builds(seconds=0.01)
+    with Programs(list("ab"), b, held=1, release=b.release, ahead=2) as p:
+        p.get("a"), p.get("b"), p.get("a")
+    assert p.built == 3 and p.releases == 2 and b.released_while_running == [0, 0]

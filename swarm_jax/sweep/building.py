@@ -1,7 +1,8 @@
 """A study's programs compiled ahead of their readings, in threads.
 
 XLA compiles a program in the calling thread with Python's lock released, and one compile
-keeps about one core busy. A study of several programs (the interpretation study's 13, the
+does not keep every core busy (about 1.5 of the project's 2, ``python -m
+benchmarks.parallel_compiles``). A study of several programs (the interpretation study's 13, the
 calibration's 12) therefore compiles its next programs while the current one compiles or
 runs, up to :data:`COMPILES_AHEAD` at a time. Compiling is deterministic, so a program built
 in a thread is the program built in the main thread: the same executable, the same bits.
@@ -28,8 +29,9 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
-#: Programs compiled at once: one per core this process may use, at most 4 (each compile
-#: holds its own LLVM memory, hundreds of MB for the large scenes' programs).
+#: Programs compiled at once: one per core this process may use, at most 4. Each compile
+#: holds its own memory: two at once raised the interpretation study's peak resident memory
+#: from 1.1 to 1.5-1.6 GiB (``python -m benchmarks.study_programs --run interpretations``).
 COMPILES_AHEAD = max(1, min(4, cores()))
 
 
@@ -95,7 +97,7 @@ class Programs:
             # not built ahead: nothing is compiling now (programs are started in order), so
             # this is where those done are released once ``held`` are kept
             if len(self._futures) >= self.held:
-                self._futures = {}
+                self._futures, self._counted = {}, set()  # one asked for again is rebuilt
                 self._release()
                 self.releases += 1
             self._submit(key)

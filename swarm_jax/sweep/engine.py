@@ -244,9 +244,7 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     dtype = study.scenarios.batch.robot_x.dtype
     pts = {k: jnp.asarray(v, dtype) for k, v in points.items()}
     (out_dir / "chunks").mkdir(exist_ok=True)
-    timing = {"compile_seconds": 0.0, "run_seconds": 0.0, "io_seconds": 0.0,
-              "variants": 0, "started": time.time(), "programs": 0,
-              "programs_from_compilation_cache": 0}
+    timing = {"run_seconds": 0.0, "io_seconds": 0.0, "variants": 0, "started": time.time()}
     bar = None
     if progress and todo:
         from tqdm.auto import tqdm
@@ -262,15 +260,15 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     # one after another (programs in the order they first appear), so that each program is
     # used in one stretch and those done can be released (PROGRAMS_HELD); the table's order
     # is the readings' whatever order they ran in
-    keys = {r: _program_key(study, r) for r in sorted({r for r, _ in todo})}
-    order = {k: i for i, k in enumerate(dict.fromkeys(keys.values()))}  # first appearance
-    plan = []  # per reading, in the order they run: what its program and chunks take
-    for r in sorted(keys, key=lambda r: order[keys[r]]):
+    plan = []  # per reading: its program (reading, sim), value switches and parameters
+    for r in sorted({r for r, _ in todo}):
         key, values = program_reading(study.readings[r].model, study.controller)
         values = None if values is None else as_arrays(values, dtype)
         base = as_arrays(study.reading_params[r], dtype)
         sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
         plan.append((r, (key, sim), values, base))
+    order = {k: i for i, k in enumerate(dict.fromkeys(p[1][0] for p in plan))}  # first seen
+    plan.sort(key=lambda p: order[p[1][0]])  # stable: a program's readings stay in order
     first: dict = {}  # each program, in the order it is needed, and its first reading's data
     for _, prog, values, base in plan:
         first.setdefault(prog, (values, base))
@@ -284,13 +282,14 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
                                 values).compile()
 
     # the next programs compile in threads while this one compiles or runs (building.py);
-    # past PROGRAMS_HELD those done are released (each keeps its memory maps until then)
+    # past PROGRAMS_HELD those done are released (each keeps its memory maps until then);
+    # the release is looked up when called, so that a test may replace it
     with Programs(list(first), build, PROGRAMS_HELD, lambda: _release_programs()) as programs:
         for r, (key, sim), values, base in plan:
             rd = study.readings[r]
             columns = flat_params(study.reading_params[r])  # the table's parameter columns
             _, _, bat = _chunk_program(key, sim, tuple(points), devices, study.controller,
-                                       study.scenarios.batching)
+                                       study.scenarios.batching)  # the index arrays' sharding
             if bar is not None and not programs.ready((key, sim)):  # why the bar stands still
                 bar.set_postfix_str(f"compiling reading {rd.name}")
             compiled = programs.get((key, sim)).compiled

@@ -194,6 +194,28 @@ def test_a_program_read_from_the_compilation_cache_is_counted_as_such(tmp_path):
         "compile or load 2.0 s (2 programs, 1 read from the compilation cache)")
 
 
+def test_a_study_of_another_size_reads_the_program_and_keeps_each_rows_bits(tmp_path):
+    """A finer grid (13 points, not 7) on more scenarios (6, not 4) passes tables of the same
+    padded shapes (swarm_jax.sweep.program.table_rows): its chunk program is read from the
+    cache, not compiled, and the rows both studies hold (3 common points x the 4 common
+    scenarios) are the same bits."""
+    SW.program._chunk_program.cache_clear()
+    first, a = _run(tmp_path / "a", 7)
+    SW.program._chunk_program.cache_clear()  # lowered and compiled again, in this process
+    second, b = _run(tmp_path / "b", 7, "sweep.space.axes.0.num=4", "sweep.space.axes.1.num=4",
+                     "sweep.scenarios.1.count=5")
+    assert (first["n_points"], first["n_scenarios"]) == (7, 4)
+    assert (second["n_points"], second["n_scenarios"]) == (13, 6)
+    t = second["timing"][-1]
+    assert t["programs"] == 1 and t["programs_from_compilation_cache"] == 1
+    key = ["gains.c1", "gains.c2", "scenario.name", "scenario.index"]
+    both = a[key].merge(b[key], on=key)
+    assert len(both) == 12
+    pick = lambda df: df.merge(both, on=key).sort_values(key).reset_index(drop=True)  # noqa: E731
+    common = [c for c in a.columns if c not in ("point", "variant")]
+    pd.testing.assert_frame_equal(pick(a)[common], pick(b)[common], check_exact=True)
+
+
 def test_ci_smoke_cli_outputs(tmp_path):
     cache = tmp_path / "xla_cache"
     r = _cli("sweep=ci_smoke", f"hydra.run.dir={tmp_path}", "execution.progress=false",

@@ -41,7 +41,12 @@ from swarm_jax.sweep.layout import (
 )
 from swarm_jax.sweep.lock import study_lock
 from swarm_jax.sweep.manifest import read_manifest, write_manifest
-from swarm_jax.sweep.program import _chunk_program, _neighbour_sim, program_reading
+from swarm_jax.sweep.program import (
+    _chunk_program,
+    _neighbour_sim,
+    padded_tables,
+    program_reading,
+)
 from swarm_jax.sweep.reruns import _rerun_overflows
 from swarm_jax.sweep.study import Execution, Study, StudyError, study_size_problem
 
@@ -243,6 +248,9 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     n_var = manifest["n_points"] * n_s
     dtype = study.scenarios.batch.robot_x.dtype
     pts = {k: jnp.asarray(v, dtype) for k, v in points.items()}
+    # what the chunk programs take: the tables padded to a power of two of rows, so that a
+    # study of another grid size or scenario count within it compiles the same program
+    pts_in, scn_in = padded_tables(pts, study.scenarios.batch)
     (out_dir / "chunks").mkdir(exist_ok=True)
     timing = {"run_seconds": 0.0, "io_seconds": 0.0, "variants": 0, "started": time.time()}
     bar = None
@@ -278,7 +286,7 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
                                     study.scenarios.batching)
         idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
         values, base = first[prog]
-        return lambda: fn.lower(base, pts, study.scenarios.batch, idx0, idx0, study.own,
+        return lambda: fn.lower(base, pts_in, scn_in, idx0, idx0, study.own,
                                 values).compile()
 
     # the next programs compile in threads while this one compiles or runs (building.py);
@@ -301,7 +309,7 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
                 v = np.arange(k * C, min((k + 1) * C, n_var))
                 vp = np.concatenate([v, np.full(C_pad - len(v), v[-1])])  # pad with a repeat
                 t0 = time.perf_counter()
-                out = compiled(base, pts, study.scenarios.batch,
+                out = compiled(base, pts_in, scn_in,
                                jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
                                jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), study.own,
                                values)
@@ -310,8 +318,8 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
                     host = {f: np.array(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
                     timing["overflow_reruns"] += _rerun_overflows(
                         host, np.asarray(overflow)[: len(v)], v, key, sim, tuple(points),
-                        devices, base, pts, study.scenarios, n_s, study.controller, study.own,
-                        values)
+                        devices, base, pts_in, scn_in, study.scenarios, n_s, study.controller,
+                        study.own, values)
                 else:
                     host = {f: np.asarray(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
                 t1 = time.perf_counter()

@@ -8,6 +8,7 @@ import functools
 from collections.abc import Callable
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jax.sharding import PartitionSpec as P
@@ -91,6 +92,35 @@ def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
                               out_specs=P("v"), check_vma=False)
     fn = jit(chunk, in_shardings=(rep, rep, rep, bat, bat, rep, rep), out_shardings=bat)
     return fn, rep, bat
+
+
+#: The fewest rows of a padded points table or scenario batch (:func:`table_rows`): a
+#: small table costs nothing in the program, and every study of up to 64 points (or
+#: scenarios) shares one shape.
+TABLE_ROWS = 64
+
+
+def table_rows(n: int) -> int:
+    """The rows a study's points table or scenario batch (``n`` rows) is padded to in its chunk
+    programs: :data:`TABLE_ROWS` up to that many, then the next power of two. Studies whose
+    tables differ only in their number of rows within one size (a finer grid, another design
+    of the same factors, a few more scenarios) pass arrays of one shape, so they compile one
+    program and the next reads it from the compilation cache. The rows past ``n`` repeat the
+    last one; the variants' indices never reach them, so no variant's numbers change."""
+    return max(TABLE_ROWS, 1 << (max(n, 1) - 1).bit_length())
+
+
+def padded_tables(points: dict, batch: S.Scenario) -> tuple[dict, S.Scenario]:
+    """``points`` (``{name: (P,)}``) and the scenario ``batch`` (leaves ``(S, ...)``) with
+    their leading axes padded to :func:`table_rows` by repeating the last row: what a chunk
+    program takes (:func:`make_chunk_fn` gathers from both by the variants' indices)."""
+    def pad(x):
+        x = np.asarray(x)
+        extra = table_rows(x.shape[0]) - x.shape[0]
+        return np.concatenate([x, np.repeat(x[-1:], extra, axis=0)]) if extra else x
+
+    return ({k: jnp.asarray(pad(v)) for k, v in points.items()},
+            jax.tree_util.tree_map(lambda x: jnp.asarray(pad(x)), batch))
 
 
 def _neighbour_sim(sim: SimOptions, scn: S.Scenario, base: Params, pts: dict) -> SimOptions:

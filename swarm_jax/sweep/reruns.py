@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swarm_jax import neighbours as N
+from swarm_jax import scenarios as S
 from swarm_jax.controller import PAPER, Controller
 from swarm_jax.metrics import METRIC_NAMES
 from swarm_jax.params import (
@@ -24,13 +25,16 @@ from swarm_jax.sweep.study import ScenarioSet, StudyError
 
 def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: ModelOptions,
                      sim: SimOptions, swept: tuple[str, ...], devices: tuple, base: Params,
-                     pts: dict, scenarios: ScenarioSet, n_s: int, controller: Controller = PAPER,
+                     pts: dict, batch: S.Scenario, scenarios: ScenarioSet, n_s: int,
+                     controller: Controller = PAPER,
                      own=None, values: SwitchValues | None = None) -> int:
     """Rerun the variants of a chunk whose neighbour lists overflowed (``overflow`` ``(C,)``,
     the bits of :data:`swarm_jax.neighbours.OVERFLOW`) under the project's one rerun policy
     (:func:`swarm_jax.neighbours.rerun_overflows`: the capacities they outgrew doubled, until
     none overflows); their rows of ``host`` are replaced in place. Returns the number of
-    variant reruns; a study error when the lists cannot grow further. ``model`` and
+    variant reruns; a study error when the lists cannot grow further. ``pts`` and ``batch``:
+    the tables the chunk program took (:func:`swarm_jax.sweep.program.padded_tables`);
+    ``scenarios``: the study's scenario set (its layout). ``model`` and
     ``values``: the chunk's program reading and value switches
     (:func:`swarm_jax.sweep.program.program_reading`)."""
     def rerun(todo, sim):
@@ -40,7 +44,7 @@ def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: Mod
         size = math.ceil(len(todo) / block) * block
         vt = v[todo]
         vp = np.concatenate([vt, np.full(size - len(vt), vt[-1])])
-        out, again = fn(base, pts, scenarios.batch,
+        out, again = fn(base, pts, batch,
                         jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
                         jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), own, values)
         for f in METRIC_NAMES:

@@ -248,8 +248,9 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     n_var = manifest["n_points"] * n_s
     dtype = study.scenarios.batch.robot_x.dtype
     pts = {k: jnp.asarray(v, dtype) for k, v in points.items()}
-    # what the chunk programs take: the tables padded to a power of two of rows, so that a
-    # study of another grid size or scenario count within it compiles the same program
+    # what the chunk programs take: the tables padded to table_rows rows (64, then powers of
+    # two), so that a study of another grid size or scenario count within them passes the
+    # same shapes and reads the program back instead of compiling it
     pts_in, scn_in = padded_tables(pts, study.scenarios.batch)
     (out_dir / "chunks").mkdir(exist_ok=True)
     timing = {"run_seconds": 0.0, "io_seconds": 0.0, "variants": 0, "started": time.time()}

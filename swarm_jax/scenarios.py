@@ -545,6 +545,15 @@ def stack(scenarios: list[Scenario]) -> Scenario:
                             f"{type(scenarios).__name__}")
     for i, s in enumerate(scenarios):
         check_type(f"scenarios[{i}]", s, Scenario)
+    return _stacked(list(scenarios))
+
+
+@jax.jit
+def _stacked(scenarios: list[Scenario]) -> Scenario:
+    """:func:`stack` as one program per list of shapes: as separate JAX operations the padding
+    and concatenation were a few dozen small programs, each traced and lowered again by every
+    process that builds a study (most of a second of a command's start). It only moves and
+    fills values, so the numbers are the same."""
     batched = [jax.tree_util.tree_map(lambda x: x[None], s) if s.robot_x.ndim == 1 else s
                for s in scenarios]
     n = max(s.n_robots for s in batched)

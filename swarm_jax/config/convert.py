@@ -10,6 +10,7 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from swarm_jax import maps as MP
@@ -166,7 +167,10 @@ def scenarios(cfg, dtype=None) -> S.Scenario:
         if d["target_velocity"] != [0.0, 0.0] and family != "custom":
             v = jnp.asarray(d["target_velocity"], scn.target_x.dtype)
             scn = dataclasses.replace(scn, target_vx=v[0], target_vy=v[1])
-        batch = jax.tree_util.tree_map(lambda x: jnp.repeat(x[None], d["count"], 0), scn)
+        # copied on the host: as JAX operations these were a small program per leaf, which
+        # every process traces and lowers again (a tenth of a second or more per command)
+        batch = jax.tree_util.tree_map(
+            lambda x: jnp.asarray(np.repeat(np.asarray(x)[None], d["count"], 0)), scn)
     elif family in S.FAMILIES:
         spec = scenario_spec(cfg)
         # the layout is drawn around the centre: one far out of the float range is refused by

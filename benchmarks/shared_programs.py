@@ -17,38 +17,20 @@ command's wall time; compares each study's table between the two trees with pand
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 from benchmarks.common import ROOT, extract_revision
+from benchmarks.study_programs import run
 
-SEQUENCES = {
-    "designs": [["sweep=global_sensitivity_ci"], ["sweep=global_sensitivity_morris_ci"]],
-    "grids": [["sweep=ci_smoke"],
-              ["sweep=ci_smoke", "sweep.space.axes.0.num=4", "sweep.space.axes.1.num=4"],
-              ["sweep=ci_smoke", "sweep.scenarios.1.count=5"]],
+SEQUENCES = {  # each study: its sweep, then more overrides
+    "designs": [("global_sensitivity_ci", []), ("global_sensitivity_morris_ci", [])],
+    "grids": [("ci_smoke", []),
+              ("ci_smoke", ["sweep.space.axes.0.num=4", "sweep.space.axes.1.num=4"]),
+              ("ci_smoke", ["sweep.scenarios.1.count=5"])],
 }
-
-
-def run(tree: Path, overrides: list[str], out: Path, cache: Path) -> dict:
-    """``swarm-sweep OVERRIDES`` from ``tree`` into ``out`` with the compilation cache ``cache``;
-    its manifest's timing and the command's wall seconds."""
-    env = {**os.environ, "PYTHONPATH": str(tree), "JAX_PLATFORMS": "cpu",
-           "SWARM_JAX_COMPILATION_CACHE": str(cache)}
-    t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-m", "swarm_jax.cli.sweep", *overrides,
-                        f"hydra.run.dir={out}", "execution.progress=false"],
-                       env=env, capture_output=True, text=True, cwd=out.parent)
-    wall = time.perf_counter() - t0
-    if r.returncode:
-        sys.exit(f"error: {tree}: {' '.join(overrides)}: {r.stderr[-2000:]}")
-    timing = json.loads((out / "manifest.json").read_text())["timing"][-1]
-    return {**timing, "command": wall}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -68,15 +50,15 @@ def main(argv: list[str] | None = None) -> int:
             for label, tree in ((args.base, base), ("this tree", ROOT)):
                 cache = Path(tempfile.mkdtemp(prefix="cache_", dir=tmp))
                 total = 0.0
-                for i, overrides in enumerate(SEQUENCES[name]):
-                    out = tmp / f"{name}_{len(tables)}_{i}"
-                    f = run(tree, overrides, out, cache)
+                for i, (sweep, overrides) in enumerate(SEQUENCES[name]):
+                    out = tmp / f"{name}_{label == 'this tree'}_{i}"
+                    f = run(tree, sweep, out, overrides, cache)
                     total += f["command"]
                     tables.setdefault(i, []).append(pd.read_parquet(out / "results.parquet"))
-                    print(f"{name:8s} {label:10s} {' '.join(overrides):70s} compiled "
-                          f"{f['programs'] - f['programs_from_compilation_cache']}, read "
-                          f"{f['programs_from_compilation_cache']}: compile "
-                          f"{f['compile_seconds']:5.1f} s, command {f['command']:5.1f} s "
+                    what = " ".join([f"sweep={sweep}", *overrides])
+                    print(f"{name:8s} {label:10s} {what:70s} compiled "
+                          f"{f['programs'] - f['read back']}, read {f['read back']}: compile "
+                          f"{f['compile']:5.1f} s, command {f['command']:5.1f} s "
                           f"(load {os.getloadavg()[0]:.1f})", flush=True)
                 print(f"{name:8s} {label:10s} the sequence's commands: {total:5.1f} s", flush=True)
             for i, (a, b) in tables.items():

@@ -54,9 +54,9 @@ runpy.run_module("swarm_jax.cli.sweep", run_name="__main__", alter_sys=True)
 """
 
 
-def _env(tree: Path) -> dict:
+def _env(tree: Path, cache: Path | str = "") -> dict:
     return {**os.environ, "PYTHONPATH": str(tree), "JAX_PLATFORMS": "cpu",
-            "SWARM_JAX_COMPILATION_CACHE": ""}
+            "SWARM_JAX_COMPILATION_CACHE": str(cache)}
 
 
 def counts() -> None:
@@ -72,18 +72,21 @@ def counts() -> None:
         print(f"{name:28s} {n:8d} {distinct:8d} {programs:8d}")
 
 
-def run(tree: Path, sweep: str, out: Path, overrides: list[str]) -> dict:
-    """Run ``swarm-sweep sweep=SWEEP`` from ``tree`` into ``out``; its manifest's timing."""
+def run(tree: Path, sweep: str, out: Path, overrides: list[str],
+        cache: Path | str = "") -> dict:
+    """Run ``swarm-sweep sweep=SWEEP`` from ``tree`` into ``out`` with the compilation cache
+    ``cache`` (``''``: off); its manifest's timing."""
     t0 = time.perf_counter()
     r = subprocess.run([sys.executable, "-c", SWEEP, f"sweep={sweep}",
                         f"hydra.run.dir={out}", "execution.progress=false", *overrides],
-                       env=_env(tree), capture_output=True, text=True, cwd=out.parent)
+                       env=_env(tree, cache), capture_output=True, text=True, cwd=out.parent)
     wall = time.perf_counter() - t0
     if r.returncode:
         sys.exit(f"error: {tree}: {r.stderr[-2000:]}")
     timing = json.loads((out / "manifest.json").read_text())["timing"][-1]
     rss = [line.split()[1] for line in r.stderr.splitlines() if line.startswith("peak_rss_kb")]
     return {"programs": timing["programs"], "compile": timing["compile_seconds"],
+            "read back": timing["programs_from_compilation_cache"],
             "run": timing["run_seconds"], "study wall": timing["wall_seconds"],
             "command": wall, "peak GiB": int(rss[-1]) / 2 ** 20 if rss else float("nan")}
 

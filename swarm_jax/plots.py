@@ -366,7 +366,6 @@ def plot_sweep_heatmap(df, summary, axes, title: str = ""):
         more = summary["reading"].nunique() - len(readings)
         note += f"; {more} more readings not drawn" if more > 0 else ""
         fig.suptitle(f"{title}{note}", fontsize=11)
-        fig.tight_layout()
     elif len(axes) == 1:
         x = axes[0]
         fig, a1 = plt.subplots(figsize=(8, 4.5), dpi=110)

@@ -199,21 +199,29 @@ def from_points(
         obstacles, vel, rot, omask = np.zeros((1, 2)), np.zeros((1, 2)), np.ones(1), \
             np.zeros(1, bool)
     return Scenario(
-        robot_x=jnp.asarray(robots[:, 0], f),
-        robot_y=jnp.asarray(robots[:, 1], f),
-        robot_mask=jnp.ones(robots.shape[0], bool),
-        obstacle_x=jnp.asarray(obstacles[:, 0], f),
-        obstacle_y=jnp.asarray(obstacles[:, 1], f),
-        obstacle_vx=jnp.asarray(vel[:, 0], f),
-        obstacle_vy=jnp.asarray(vel[:, 1], f),
-        obstacle_mask=jnp.asarray(omask),
-        rotation_dir=jnp.asarray(rot, f),
-        target_x=jnp.asarray(target[0], f),
-        target_y=jnp.asarray(target[1], f),
-        target_vx=jnp.asarray(tv[0], f),
-        target_vy=jnp.asarray(tv[1], f),
-        is_trap=jnp.asarray(float(is_trap), f),
+        robot_x=on_device(robots[:, 0], f),
+        robot_y=on_device(robots[:, 1], f),
+        robot_mask=on_device(np.ones(robots.shape[0], bool)),
+        obstacle_x=on_device(obstacles[:, 0], f),
+        obstacle_y=on_device(obstacles[:, 1], f),
+        obstacle_vx=on_device(vel[:, 0], f),
+        obstacle_vy=on_device(vel[:, 1], f),
+        obstacle_mask=on_device(omask),
+        rotation_dir=on_device(rot, f),
+        target_x=on_device(target[0], f),
+        target_y=on_device(target[1], f),
+        target_vx=on_device(tv[0], f),
+        target_vy=on_device(tv[1], f),
+        is_trap=on_device(float(is_trap), f),
     )
+
+
+def on_device(x, dtype=None) -> jax.Array:
+    """``x`` as a JAX array of ``dtype``, cast on the host (NumPy rounds as XLA does) and put on
+    the device as it is: ``jnp.asarray`` of host data runs an identity or conversion program
+    per shape, which every process traces and lowers again (a study's scenarios are built
+    at every command's start)."""
+    return jax.device_put(np.asarray(x, dtype))
 
 
 def validate_scenario(scn: Scenario) -> None:
@@ -477,25 +485,43 @@ def make_scenario(key: jax.Array, spec: ScenarioSpec) -> Scenario:
     )
 
 
+#: Scenarios a family's generator program draws per call (:func:`make_batch`). Every count runs
+#: this one program, block after block: so scenario ``i`` has the same bits in a batch of any
+#: size (a program compiled for a single scenario rounded some coordinates otherwise, by one
+#: float32 step, than the program for several), and a family compiles once whatever the counts
+#: asked of it (a generator's program takes 3-4 s to compile on a 2-core CPU).
+GENERATOR_BLOCK = 64
+
+
 def make_batch(spec: ScenarioSpec, seed: int, count: int) -> Scenario:
     """``count`` scenarios of one family, leaves ``(count, n)`` / ``(count, m)``; scenario
-    ``i`` uses ``fold_in(PRNGKey(seed), i)``."""
+    ``i`` uses ``fold_in(PRNGKey(seed), i)``, and its numbers do not depend on ``count``
+    (drawn :data:`GENERATOR_BLOCK` at a time by one program)."""
     check_type("spec", spec, ScenarioSpec)
     check_seed("seed", seed)
     if isinstance(count, bool) or not isinstance(count, int):
         raise SwarmJaxError(f"count must be an integer, got {count!r}")
     if count < 1:
         raise SwarmJaxError(f"scenario.count must be >= 1, got {count}")
-    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(seed), i))(jnp.arange(count))
-    return _generator(spec)(keys)
+    root, draw = jax.random.PRNGKey(seed), _generator(spec)
+    blocks = [jax.tree_util.tree_map(np.asarray, draw(_block_keys(root, np.int32(start))))
+              for start in range(0, count, GENERATOR_BLOCK)]
+    # joined and cut on the host (on_device): no program depends on the count
+    return jax.tree_util.tree_map(lambda *xs: on_device(np.concatenate(xs)[:count]), *blocks)
+
+
+@jax.jit
+def _block_keys(root: jax.Array, start: jax.Array) -> jax.Array:
+    """The keys of scenarios ``start ... start + GENERATOR_BLOCK - 1``: ``fold_in(root, i)``,
+    ``(GENERATOR_BLOCK, 2)`` (integer operations: the same bits however they are compiled)."""
+    return jax.vmap(lambda i: jax.random.fold_in(root, i))(start + jnp.arange(GENERATOR_BLOCK))
 
 
 @functools.cache
 def _generator(spec: ScenarioSpec):
-    """The batched generator of ``spec``, ``keys (count, 2) -> Scenario``, one jitted function
-    per spec: a process that builds the same family twice (a study's scenario groups, a
-    notebook's cells, the tests) traces and compiles it once per count, not once per call (a
-    generator's program takes 2-3 s to compile on a 2-core CPU)."""
+    """The batched generator of ``spec``, ``keys (GENERATOR_BLOCK, 2) -> Scenario``, one jitted
+    function per spec: a process that builds the same family twice (a study's scenario groups,
+    a notebook's cells, the tests) traces and compiles it once, not once per call."""
     return jax.jit(jax.vmap(functools.partial(make_scenario, spec=spec)))
 
 

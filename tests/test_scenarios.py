@@ -75,12 +75,19 @@ def test_a_family_is_a_pure_function_of_its_seed(family):
 
 
 def test_a_batchs_scenario_i_does_not_depend_on_the_batch_size():
-    # scenario i is drawn from fold_in(PRNGKey(seed), i), whatever the count
+    """Scenario i is drawn from fold_in(PRNGKey(seed), i) by one program whatever the count
+    (GENERATOR_BLOCK at a time): the same bits alone, in a batch of two and across a block's
+    edge, and no count compiles a program of its own. (Before, the program compiled for one
+    scenario put this spec's seed-5 U-trap 7.6e-6 away from where every batch put it.)"""
     spec = S.ScenarioSpec(family="u_trap", n_robots=3, n_obstacles=8)
-    two, one = S.make_batch(spec, 5, 2), S.make_batch(spec, 5, 1)
-    for x, y in zip(jax.tree_util.tree_leaves(S.take(two, 0)),
-                    jax.tree_util.tree_leaves(S.take(one, 0)), strict=True):
-        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-6)
+    many = jax.tree_util.tree_leaves(S.make_batch(spec, 5, 2 * S.GENERATOR_BLOCK + 2))
+    for count in (1, 2, S.GENERATOR_BLOCK + 1):
+        with compile_clock() as clock:
+            few = S.make_batch(spec, 5, count)
+        assert clock.programs == 0, count  # the program of the first call
+        assert S.batch_size(few) == count
+        for x, y in zip(jax.tree_util.tree_leaves(few), many, strict=True):
+            assert x.dtype == y.dtype and np.array_equal(np.asarray(x), np.asarray(y)[:count])
 
 
 def test_pad_appends_masked_robots_and_obstacles_and_keeps_the_rest():

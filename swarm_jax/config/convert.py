@@ -170,7 +170,7 @@ def scenarios(cfg, dtype=None) -> S.Scenario:
         # copied on the host: as JAX operations these were a small program per leaf, which
         # every process traces and lowers again (a tenth of a second or more per command)
         batch = jax.tree_util.tree_map(
-            lambda x: jnp.asarray(np.repeat(np.asarray(x)[None], d["count"], 0)), scn)
+            lambda x: S.on_device(np.repeat(np.asarray(x)[None], d["count"], 0)), scn)
     elif family in S.FAMILIES:
         spec = scenario_spec(cfg)
         # the layout is drawn around the centre: one far out of the float range is refused by

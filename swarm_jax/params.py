@@ -21,6 +21,7 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from swarm_jax.errors import SwarmJaxError
 
@@ -127,9 +128,18 @@ class Params:
 
 
 def as_arrays(params: Params, dtype=None) -> Params:
-    """Cast every leaf to a JAX float array (default dtype unless given)."""
+    """Cast every leaf to a JAX float array (default dtype unless given). A leaf that is host
+    data (a Python float, a NumPy array) is cast on the host and put on the device as it is:
+    ``jnp.asarray`` would run a conversion program per shape, which a command's process
+    traces and lowers again (NumPy rounds as XLA does, so the numbers are the same)."""
     dtype = dtype or jnp.result_type(float)
-    return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=dtype), params)
+
+    def leaf(x):
+        if isinstance(x, jax.Array):  # a JAX array, or a tracer inside a transformation
+            return jnp.asarray(x, dtype=dtype)
+        return jax.device_put(np.asarray(x, dtype=dtype))
+
+    return jax.tree_util.tree_map(leaf, params)
 
 
 def flat_params(params: Params) -> dict[str, float]:

@@ -504,10 +504,13 @@ def make_batch(spec: ScenarioSpec, seed: int, count: int) -> Scenario:
     if count < 1:
         raise SwarmJaxError(f"scenario.count must be >= 1, got {count}")
     root, draw = jax.random.PRNGKey(seed), _generator(spec)
-    blocks = [jax.tree_util.tree_map(np.asarray, draw(_block_keys(root, np.int32(start))))
+    blocks = [draw(_block_keys(root, np.int32(start)))
               for start in range(0, count, GENERATOR_BLOCK)]
+    if isinstance(root, jax.core.Tracer):  # inside a transformation: joined where it runs
+        return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs)[:count], *blocks)
     # joined and cut on the host (on_device): no program depends on the count
-    return jax.tree_util.tree_map(lambda *xs: on_device(np.concatenate(xs)[:count]), *blocks)
+    return jax.tree_util.tree_map(
+        lambda *xs: on_device(np.concatenate([np.asarray(x) for x in xs])[:count]), *blocks)
 
 
 @jax.jit

@@ -88,6 +88,11 @@ def test_a_batchs_scenario_i_does_not_depend_on_the_batch_size():
         assert S.batch_size(few) == count
         for x, y in zip(jax.tree_util.tree_leaves(few), many, strict=True):
             assert x.dtype == y.dtype and np.array_equal(np.asarray(x), np.asarray(y)[:count])
+    # inside a transformation too, joined there, not on the host (to float tolerance: inside
+    # another program XLA may fuse the generator otherwise)
+    traced = jax.jit(lambda: S.make_batch(spec, 5, 3))()
+    assert S.batch_size(traced) == 3 and traced.robot_x.dtype == many[0].dtype
+    np.testing.assert_allclose(np.asarray(traced.robot_x), np.asarray(few.robot_x)[:3], rtol=1e-6)
 
 
 def test_pad_appends_masked_robots_and_obstacles_and_keeps_the_rest():

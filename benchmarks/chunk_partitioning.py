@@ -33,7 +33,6 @@ def main(argv: list[str] | None = None) -> int:
     import jax
     import jax.numpy as jnp
     import numpy as np
-    from jax.sharding import Mesh, NamedSharding
     from jax.sharding import PartitionSpec as P
 
     from swarm_jax import config as C
@@ -41,7 +40,12 @@ def main(argv: list[str] | None = None) -> int:
     from swarm_jax.params import as_arrays
     from swarm_jax.rollout import LANES, jit
     from swarm_jax.sweep import make_chunk_fn
-    from swarm_jax.sweep.program import _neighbour_sim, padded_tables, program_reading
+    from swarm_jax.sweep.program import (
+        _chunk_program,
+        _neighbour_sim,
+        padded_tables,
+        program_reading,
+    )
 
     jax.config.update("jax_enable_compilation_cache", False)
     study = C.study(C.compose("swarm_sweep", f"sweep={a.sweep}", *a.overrides))
@@ -57,19 +61,21 @@ def main(argv: list[str] | None = None) -> int:
     n_var = len(next(iter(points.values()))) * n_s
     c = min(n_var, 2048) // (2 * LANES) * (2 * LANES) or 2 * LANES  # the engine's lane blocks
     v = np.arange(c) % n_var
-    devs = jax.devices()
-    chunk = make_chunk_fn(key, sim, tuple(points), study.controller, study.scenarios.batching)
+    devs = tuple(jax.devices())
     programs, args = {}, {}
     for name, dv in (("one device", devs[:1]), ("two, partitioned", devs),
                      ("two, shard_map", devs)):
-        mesh = Mesh(np.asarray(dv), ("v",))
-        rep, bat = NamedSharding(mesh, P()), NamedSharding(mesh, P("v"))
-        fn = chunk
+        # the engine's chunk program on these devices (jit with shardings), and beside it the
+        # same chunk function as one loop per device
+        fn, rep, bat = _chunk_program(key, sim, tuple(points), dv, study.controller,
+                                      study.scenarios.batching)
         if name == "two, shard_map":
-            fn = jax.shard_map(chunk, mesh=mesh, in_specs=(P(), P(), P(), P("v"), P("v"), P(),
-                                                           P()),
-                               out_specs=P("v"), check_vma=False)
-        fn = jit(fn, in_shardings=(rep, rep, rep, bat, bat, rep, rep), out_shardings=bat)
+            chunk = make_chunk_fn(key, sim, tuple(points), study.controller,
+                                  study.scenarios.batching)
+            fn = jit(jax.shard_map(chunk, mesh=bat.mesh,
+                                   in_specs=(P(), P(), P(), P("v"), P("v"), P(), P()),
+                                   out_specs=P("v"), check_vma=False),
+                     in_shardings=(rep, rep, rep, bat, bat, rep, rep), out_shardings=bat)
         args[name] = (base, pts_in, scn_in, jax.device_put(jnp.asarray(v // n_s, jnp.int32), bat),
                       jax.device_put(jnp.asarray(v % n_s, jnp.int32), bat), study.own, values)
         t0 = time.perf_counter()

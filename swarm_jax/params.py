@@ -21,9 +21,9 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from swarm_jax.errors import SwarmJaxError
+from swarm_jax.scenarios import on_device
 
 
 def _pytree_dataclass(cls):
@@ -131,13 +131,14 @@ def as_arrays(params: Params, dtype=None) -> Params:
     """Cast every leaf to a JAX float array (default dtype unless given). A leaf that is host
     data (a Python float, a NumPy array) is cast on the host and put on the device as it is:
     ``jnp.asarray`` would run a conversion program per shape, which a command's process
-    traces and lowers again (NumPy rounds as XLA does, so the numbers are the same)."""
+    traces and lowers again (:func:`swarm_jax.scenarios.on_device`; NumPy rounds as XLA does,
+    so the numbers are the same)."""
     dtype = dtype or jnp.result_type(float)
 
     def leaf(x):
         if isinstance(x, jax.Array):  # a JAX array, or a tracer inside a transformation
             return jnp.asarray(x, dtype=dtype)
-        return jax.device_put(np.asarray(x, dtype=dtype))
+        return on_device(x, dtype)
 
     return jax.tree_util.tree_map(leaf, params)
 

@@ -56,7 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     key, values = program_reading(study.readings[0].model, study.controller)
     values = None if values is None else as_arrays(values, dtype)
     base = as_arrays(study.reading_params[0], dtype)
-    sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
+    # the engine's program options and its horizon as data
+    sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts).program()
+    horizon = study.sim.horizon()
     n_s = study.scenarios.size
     n_var = len(next(iter(points.values()))) * n_s
     c = min(n_var, 2048) // (2 * LANES) * (2 * LANES) or 2 * LANES  # the engine's lane blocks
@@ -73,11 +75,12 @@ def main(argv: list[str] | None = None) -> int:
             chunk = make_chunk_fn(key, sim, tuple(points), study.controller,
                                   study.scenarios.batching)
             fn = jit(jax.shard_map(chunk, mesh=bat.mesh,
-                                   in_specs=(P(), P(), P(), P("v"), P("v"), P(), P()),
+                                   in_specs=(P(), P(), P(), P("v"), P("v"), P(), P(), P()),
                                    out_specs=P("v"), check_vma=False),
-                     in_shardings=(rep, rep, rep, bat, bat, rep, rep), out_shardings=bat)
+                     in_shardings=(rep, rep, rep, bat, bat, rep, rep, rep), out_shardings=bat)
         args[name] = (base, pts_in, scn_in, jax.device_put(jnp.asarray(v // n_s, jnp.int32), bat),
-                      jax.device_put(jnp.asarray(v % n_s, jnp.int32), bat), study.own, values)
+                      jax.device_put(jnp.asarray(v % n_s, jnp.int32), bat), study.own, values,
+                      horizon)
         t0 = time.perf_counter()
         programs[name] = fn.lower(*args[name]).compile()
         print(f"{name:18s} compiled in {time.perf_counter() - t0:5.1f} s", flush=True)

@@ -57,7 +57,8 @@ def time_compile(size: str, batching: str, options: str, steps: int) -> dict:
               else (sj.params.as_arrays(p, scn.robot_x.dtype), scn))
     fn = R._simulate_fn(True)
     t0 = time.perf_counter()
-    traced = fn.trace(p, scn, None, sj.DEFAULT_MODEL, sim, b, R.PAPER)
+    # as simulate calls it: the horizon as data
+    traced = fn.trace(p, scn, None, sim.horizon(), sj.DEFAULT_MODEL, sim.program(), b, R.PAPER)
     t1 = time.perf_counter()
     lowered = traced.lower()
     t2 = time.perf_counter()

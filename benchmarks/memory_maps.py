@@ -53,8 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     for i, (obstacle_sum, force, norm) in zip(range(args.programs), readings, strict=False):
         model = dataclasses.replace(PAPER_LITERAL, obstacle_sum=obstacle_sum,
                                     rotation_gain_force=force, rotation_gain_norm=norm)
-        held.append(fn.lower(Params(), batch, None, model=model, sim=SimOptions(n_steps=200),
-                             batching="minor_axis", controller=PAPER).compile())
+        held.append(fn.lower(Params(), batch, None, None, model=model,
+                             sim=SimOptions(n_steps=200), batching="minor_axis",
+                             controller=PAPER).compile())
         now = _maps()
         print(f"{i + 1} programs held: {now} maps ({(now - before) / (i + 1):.0f} per program)",
               flush=True)

@@ -33,7 +33,7 @@ for r, rd in enumerate(study.readings):
     key, values = program_reading(rd.model, study.controller)
     values = None if values is None else as_arrays(values, dtype)
     base = as_arrays(study.reading_params[r], dtype)
-    sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
+    sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts).program()
     if (key, sim) in seen:
         continue
     seen.add((key, sim))
@@ -41,7 +41,8 @@ for r, rd in enumerate(study.readings):
                                 study.controller, study.scenarios.batching)
     idx = jax.device_put(jnp.zeros(study.scenarios.lanes, jnp.int32), bat)
     jobs.append(lambda fn=fn, base=base, values=values, idx=idx: fn.lower(
-        base, pts, study.scenarios.batch, idx, idx, study.own, values).compile())
+        base, pts, study.scenarios.batch, idx, idx, study.own, values,
+        study.sim.horizon()).compile())
 jobs = jobs[:k]
 t0, c0 = time.perf_counter(), time.process_time()
 if threads <= 1:

@@ -1,4 +1,5 @@
-"""Studies that differ only in their number of points or scenarios: does the second compile?
+"""Studies that differ only in their number of points, scenarios or steps: does the second
+compile?
 
     python -m benchmarks.shared_programs                  # both sequences, against HEAD
     python -m benchmarks.shared_programs --sequence designs --base REV
@@ -7,11 +8,12 @@ Each sequence is a few ``swarm-sweep`` runs, one after another in one fresh comp
 (as a user's session or a notebook runs them): ``designs`` the CI-sized Saltelli and Morris
 designs of the global sensitivity notebook section (48 and 40 points of the same four factors),
 ``grids`` the CI smoke study, then the same on a 4 x 4 grid (13 points instead of 7), then with
-two more random U-traps (6 scenarios instead of 4). The sequence runs in a ``git archive`` of
-``REV`` and in this tree, each study in its own process outside the checkout. Prints, for every
-study, the programs it compiled and read back from the cache, its compile seconds and the
-command's wall time; compares each study's table between the two trees with pandas'
-``check_exact`` and exits 1 when one differs.
+two more random U-traps (6 scenarios instead of 4), ``horizons`` the CI smoke study over its
+400 s (8 000 steps), then over 200 s and 600 s (4 000 and 12 000 steps). The sequence runs in
+a ``git archive`` of ``REV`` and in this tree, each study in its own process outside the
+checkout. Prints, for every study, the programs it compiled and read back from the cache, its
+compile seconds and the command's wall time; compares each study's table between the two trees
+with pandas' ``check_exact`` and exits 1 when one differs.
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ SEQUENCES = {  # each study: its sweep, then more overrides
     "grids": [("ci_smoke", []),
               ("ci_smoke", ["sweep.space.axes.0.num=4", "sweep.space.axes.1.num=4"]),
               ("ci_smoke", ["sweep.scenarios.1.count=5"])],
+    "horizons": [("ci_smoke", []), ("ci_smoke", ["sim.n_steps=4000"]),
+                 ("ci_smoke", ["sim.n_steps=12000"])],
 }
 
 

@@ -21,6 +21,7 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from swarm_jax.errors import SwarmJaxError
 from swarm_jax.scenarios import on_device
@@ -422,6 +423,21 @@ class SimOptions:
             raise SwarmJaxError(f"sim.capacities must be a Capacities or None, "
                                 f"got {self.capacities!r}")
 
+    def program(self) -> SimOptions:
+        """The options that name this one's compiled program in :func:`swarm_jax.simulate` and a
+        study: with no trajectory recorded, ``n_steps`` at ``metric_every`` (the program takes
+        the horizon as data, :meth:`horizon`), so that runs which differ in their horizon alone
+        share one program; with a trajectory recorded, these options as they are (its length
+        is a shape). The horizon is the trip count of the loop over blocks, which computes the
+        same thing every trip: the numbers are the bits of a program compiled for the horizon
+        (tested)."""
+        return self if self.record_every else dataclasses.replace(self, n_steps=self.metric_every)
+
+    def horizon(self):
+        """``n_steps`` as the data :meth:`program`'s program takes (an int32 scalar), or
+        ``None`` when a trajectory is recorded (the horizon is then part of the program)."""
+        return None if self.record_every else np.int32(self.n_steps)
+
 
 # --------------------------------------------------------------------------------------------
 # Validation of parameter values (before anything compiles).
@@ -475,7 +491,6 @@ def dtype_violations(flat: dict, dtype) -> list[tuple[str, object]]:
     float32 ``tiny`` = 1.2e-38), and a length (:data:`LENGTHS`) above the largest safe
     coordinate, ``sqrt(finfo.max) / 4`` (its square must stay finite; float32: 4.6e18).
     Checked in float64, so the rules of float32 are those a float64 run does not have."""
-    import numpy as np
 
     fi = np.finfo(dtype)
     name = np.dtype(dtype).name
@@ -508,7 +523,6 @@ def param_violations(flat: dict, dtype=None) -> list[tuple[str, object]]:
     obey eq. (20)'s rules: ``-1 < c1``, ``0 < c2``, ``c1 < c2``. With ``dtype`` (the run's
     float dtype) the rules of :func:`dtype_violations` too.
     """
-    import numpy as np
 
     if isinstance(flat, Params):
         flat = flat_params(flat)
@@ -554,7 +568,6 @@ def validate_params(params: Params, dtype=None) -> None:
     dtype of the run (``float32``, ``float64``), whose range the values must fit
     (:func:`dtype_violations`); None checks the rules of every dtype only.
     """
-    import numpy as np
 
     flat = _check_leaves(params)
     for message, bad in param_violations(flat, dtype):
@@ -568,7 +581,6 @@ def _check_leaves(params) -> dict:
     """Refuse a ``Params`` whose structure or leaves are not numbers (a string, None, a
     complex), naming the key, before any rule is read; returns its :func:`flat_params` (the
     names the rules read)."""
-    import numpy as np
 
     if not isinstance(params, Params):
         raise SwarmJaxError(f"params must be a swarm_jax.Params, got {type(params).__name__}")
@@ -587,7 +599,6 @@ def _check_leaves(params) -> dict:
 
 
 def _offending(v, bad):
-    import numpy as np
 
     v = np.broadcast_to(v, np.shape(bad))
     return v.item() if v.ndim == 0 else v[bad][:3].tolist()

@@ -1,8 +1,10 @@
 """Rollouts: ``lax.scan`` over the swarm step, metrics reduced in the carry.
 
 ``make_rollout(model, sim)`` closes over the static options and returns a pure function
-``rollout(params, scenario, own=None) -> Rollout`` (metrics, trajectory or ``None``, overflow
-bits or ``None``); jit it (or use :func:`simulate`).
+``rollout(params, scenario, own=None, n_steps=None) -> Rollout`` (metrics, trajectory or
+``None``, overflow bits or ``None``); jit it (or use :func:`simulate`). ``n_steps`` gives the
+horizon as data: :func:`simulate` and the sweep's chunks pass it so, and runs that differ in
+their horizon alone share one compiled program.
 
 The scan is written as named pieces: ``_scan`` scans ``n_steps / metric_every`` blocks
 (``_block``: the steps, then the finiteness check and the slow metrics), each a scan of
@@ -249,10 +251,12 @@ def _trajectory(rec: Kinematics, sim: SimOptions, p: Params, dtype) -> Trajector
 
 
 def _scan(model: ModelOptions, sim: SimOptions, controller: Controller, p: Params,
-          scn: Scenario, own, progress: bool = False) -> Rollout:
+          scn: Scenario, own, progress: bool = False, n_steps=None) -> Rollout:
     """The rollout on scenario leaves ``(*B, n)`` and params leaves ``(*B)``, any ``B``: the
     state moved robots-first, ``n_steps / metric_every`` blocks scanned, the metrics
-    finalised. ``progress``: report the steps done after every block (:func:`reporting`)."""
+    finalised. ``progress``: report the steps done after every block (:func:`reporting`).
+    ``n_steps``: the horizon as data (an integer scalar, traced or not) in place of
+    ``sim.n_steps``: the blocks run in a loop of that many trips (no trajectory then)."""
     dtype = scn.robot_x.dtype
     # positions and velocities packed as complex numbers: one output array per planar
     # vector, so that XLA:CPU computes each field once (swarm_jax.controller)
@@ -262,14 +266,21 @@ def _scan(model: ModelOptions, sim: SimOptions, controller: Controller, p: Param
     path = pair_path(model, sim, p, w0, controller, own)
     s = _Scan(path, p, w0, dtype, bool(sim.record_every), progress)
     every = sim.metric_every
-    blocks = jnp.arange(sim.n_steps).reshape(sim.n_steps // every, every)
     none = M.no_sample(k0.p.shape[1:], dtype)
     ms0 = path.init_metrics(k0, w0)
     carry0 = Blocks(k0, k0, ms0, none, none, path.init(k0))
-    end, rec = lax.scan(partial(_block, s), carry0, blocks)
-    w_end = world_at(w0, jnp.asarray(sim.n_steps, dtype) * p.sim.dt)
+    if n_steps is None:  # the horizon in the program: a scan over the blocks' step indices
+        blocks = jnp.arange(sim.n_steps).reshape(sim.n_steps // every, every)
+        end, rec = lax.scan(partial(_block, s), carry0, blocks)
+        n_steps, n_blocks = sim.n_steps, sim.n_steps // every
+    else:  # the horizon as data: the same block, its indices made from the trip's number
+        first = jnp.arange(every)  # the index dtype the scan's arange has
+        n_blocks = (jnp.asarray(n_steps) // every).astype(first.dtype)
+        end = lax.fori_loop(jnp.zeros((), first.dtype), n_blocks,
+                            lambda b, c: _block(s, c, b * every + first)[0], carry0)
+    w_end = world_at(w0, jnp.asarray(n_steps, dtype) * p.sim.dt)
     ms = M.accumulate(M.accumulate(end.ms, end.pending, p), end.last, p)  # the last two steps
-    metrics = M.finalize(ms, end.k, w_end, p, sim.n_steps // every, scn.is_trap)
+    metrics = M.finalize(ms, end.k, w_end, p, n_blocks, scn.is_trap)
     traj = _trajectory(rec, sim, p, dtype) if sim.record_every else None
     return Rollout(metrics, traj, path.overflow(end.near))
 
@@ -287,7 +298,7 @@ def _broadcast(params: Params, scn: Scenario) -> tuple[Params, Scenario, tuple[i
 
 
 def _minor_axis(model, sim, controller, params: Params, scn: Scenario, own,
-                progress: bool = False) -> Rollout:
+                progress: bool = False, n_steps=None) -> Rollout:
     """The batch flattened, padded to whole blocks of :data:`LANES` and laid ``(n, 1, V)``
     (the module's docstring says why), rolled out, and brought back to ``B``."""
     p, scn, batch = _broadcast(params, scn)
@@ -295,29 +306,31 @@ def _minor_axis(model, sim, controller, params: Params, scn: Scenario, own,
     v_pad = -(-v // LANES) * LANES
     p = jax.tree_util.tree_map(lambda x: _to_lanes(x, 0, v, v_pad), p)
     scn = jax.tree_util.tree_map(lambda x: _to_lanes(x, x.ndim - len(batch), v, v_pad), scn)
-    out = _scan(model, sim, controller, p, scn, own, progress)
+    out = _scan(model, sim, controller, p, scn, own, progress, n_steps)
     return jax.tree_util.tree_map(lambda x: _from_lanes(x, batch, v), out)
 
 
-def _vmap(model, sim, controller, params: Params, scn: Scenario, own) -> Rollout:
+def _vmap(model, sim, controller, params: Params, scn: Scenario, own,
+          n_steps=None) -> Rollout:
     """``jax.vmap`` of the single-swarm rollout over the flattened batch (the reference)."""
     p, scn, batch = _broadcast(params, scn)
     v = math.prod(batch)
     flat = lambda x: x.reshape((v,) + x.shape[len(batch):])  # noqa: E731
-    out = jax.vmap(partial(_scan, model, sim, controller), in_axes=(0, 0, None))(
-        *jax.tree_util.tree_map(flat, (p, scn)), own)
+    out = jax.vmap(partial(_scan, model, sim, controller, n_steps=n_steps),
+                   in_axes=(0, 0, None))(*jax.tree_util.tree_map(flat, (p, scn)), own)
     return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
 
 
 def _per_variant(model, sim, controller, params: Params, scn: Scenario, own,
-                 progress: bool = False) -> Rollout:
+                 progress: bool = False, n_steps=None) -> Rollout:
     """``lax.map`` of the single-swarm rollout over the flattened batch: one variant at a
     time, robots (and obstacles, pairs) on the vector lanes (``progress``: each variant
     reports its own steps, one after the other)."""
     p, scn, batch = _broadcast(params, scn)
     v = math.prod(batch)
     flat = lambda x: x.reshape((v,) + x.shape[len(batch):])  # noqa: E731
-    one = lambda ps: _scan(model, sim, controller, ps[0], ps[1], own, progress)  # noqa: E731
+    one = lambda ps: _scan(model, sim, controller, ps[0], ps[1], own, progress,  # noqa: E731
+                           n_steps)
     out = lax.map(one, jax.tree_util.tree_map(flat, (p, scn)))
     return jax.tree_util.tree_map(lambda x: x.reshape(batch + x.shape[1:]), out)
 
@@ -370,8 +383,14 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
                  controller: Controller = PAPER, progress: bool = False) -> Callable:
     """Factory of the pure rollout function for the given static options and control law
     (:class:`swarm_jax.controller.Controller`, default the paper's):
-    ``rollout(params, scenario, own=None) -> Rollout`` (``own``: the controller's own params
-    pytree, shared by the batch). Jit it (or use :func:`simulate`).
+    ``rollout(params, scenario, own=None, n_steps=None) -> Rollout`` (``own``: the
+    controller's own params pytree, shared by the batch). Jit it (or use :func:`simulate`).
+
+    ``n_steps``: the horizon as data (an integer scalar, in place of ``sim.n_steps``; with
+    ``sim.record_every == 0``): one compiled program then runs every horizon, with the bits
+    a program compiled for each one gives (:meth:`swarm_jax.params.SimOptions.program`).
+    Reverse-mode ``jax.grad`` needs the horizon in ``sim`` (a loop of traced length has no
+    reverse mode); forward mode works either way.
 
     ``batching``: ``minor_axis`` (variants on the vector lanes, ``(n, 1, V)``),
     ``per_variant`` (a ``lax.map`` of the single-swarm rollout: robots on the lanes), ``vmap``
@@ -399,11 +418,30 @@ def make_rollout(model: ModelOptions, sim: SimOptions,
 
 
 def _rollout(batching: str, model, sim, controller, params: Params, scn: Scenario,
-             own=None, progress: bool = False) -> Rollout:
+             own=None, n_steps=None, progress: bool = False) -> Rollout:
     batching = resolve_batching(batching, scn.n_robots, scn.n_obstacles)
-    if not progress:
-        return BATCHINGS[batching](model, sim, controller, params, scn, own)
-    return BATCHINGS[batching](model, sim, controller, params, scn, own, progress=True)
+    extra = {"progress": True} if progress else {}  # none: the call it always was
+    if n_steps is not None:
+        check_horizon(sim, n_steps)
+        extra["n_steps"] = n_steps
+    return BATCHINGS[batching](model, sim, controller, params, scn, own, **extra)
+
+
+def check_horizon(sim: SimOptions, n_steps) -> None:
+    """Refuse a horizon given as data (``rollout(..., n_steps=)``) that the program cannot take:
+    with a trajectory recorded (its length is a shape: give the horizon in ``sim``), or a
+    concrete one that is not a positive multiple of ``sim.metric_every``."""
+    if sim.record_every:
+        raise SwarmJaxError(f"n_steps as data needs sim.record_every == 0 (a recorded "
+                            f"trajectory's length is a shape), got record_every="
+                            f"{sim.record_every}: give the horizon in sim.n_steps")
+    if isinstance(n_steps, jax.core.Tracer):
+        return
+    a = np.asarray(n_steps)
+    if (a.shape != () or a.dtype.kind not in "iu" or int(a) < 1
+            or int(a) % sim.metric_every):
+        raise SwarmJaxError(f"n_steps must be a positive integer multiple of sim.metric_every "
+                            f"({sim.metric_every}), got {n_steps!r}")
 
 
 #: XLA compiler options for the programs that run the rollout, by backend (:func:`jit`).
@@ -432,11 +470,12 @@ def _simulate_fn(top_level: bool = True) -> Callable:
     """The jitted rollout behind :func:`simulate`: with :data:`COMPILER_OPTIONS` when it is the
     top-level program (``top_level``), a plain ``jax.jit`` inside another transformation (JAX
     takes compiler options on the outermost jit only; there the caller's jit decides them)."""
-    def run(params, scn, own, model, sim, batching, controller, progress=False):
+    def run(params, scn, own, n_steps, model, sim, batching, controller, progress=False):
         # a plain tuple out of the program, (metrics, trajectory) or with the overflow bits:
         # the program's results are named by their place in it (jax.result_info, part of the
         # program's text), as they always were
-        return tuple(make_rollout(model, sim, batching, controller, progress)(params, scn, own))
+        rollout = make_rollout(model, sim, batching, controller, progress)
+        return tuple(rollout(params, scn, own, n_steps))
 
     names = ("model", "sim", "batching", "controller", "progress")
     return jit(run, static_argnames=names) if top_level else jax.jit(run, static_argnames=names)
@@ -476,16 +515,23 @@ def _run(params, scn, own, model, sim, batching, controller=PAPER, top: bool = T
     (its batch is whole blocks), so each variant gets the bits it gets in any batch.
     ``per_variant`` pads nothing (each variant runs alone, through the same loop body). Inside
     a transformation (``top`` false) the rollout is called as it is (under ``vmap`` the batch
-    seen here is not the real one, and padding it would multiply the work)."""
+    seen here is not the real one, and padding it would multiply the work).
+
+    At the top level the horizon is data (:meth:`~swarm_jax.params.SimOptions.program`): runs
+    that differ in ``sim.n_steps`` alone run one program. Inside a transformation it stays in
+    the program, so that ``jax.grad`` (reverse mode) applies."""
     fn = _simulate_fn(top)
     batching = resolve_batching(batching, scn.n_robots, scn.n_obstacles)
     extra = {"progress": True} if progress else {}  # none: the call it always was
+    steps = sim.horizon() if top else None
+    sim = sim.program() if top else sim
     if batching != "minor_axis" or not top:
-        return Rollout(*fn(params, scn, own, model, sim, batching, controller, **extra))
+        return Rollout(*fn(params, scn, own, steps, model, sim, batching, controller, **extra))
     batch = batch_shape(params, scn)
     v_pad = -(-math.prod(batch) // LANES) * LANES
     pad, unpad = _lane_fns()
-    out = fn(*pad(params, scn, v_pad=v_pad), own, model, sim, batching, controller, **extra)
+    out = fn(*pad(params, scn, v_pad=v_pad), own, steps, model, sim, batching, controller,
+             **extra)
     return Rollout(*unpad(out, batch=batch))
 
 

@@ -9,6 +9,7 @@ import pytest
 
 import swarm_jax as sj
 from swarm_jax import scenarios as S
+from swarm_jax.errors import SwarmJaxError
 from swarm_jax.params import DEFAULT_MODEL, Params, SimOptions, as_arrays, replace_flat
 from swarm_jax.rollout import _simulate_fn, make_rollout, simulate
 
@@ -53,6 +54,37 @@ def test_batched_equals_loop_bit_for_bit_and_vmap_to_tolerance(batch):
         _assert_metrics_identical(single, jax.tree_util.tree_map(lambda x, i=i: x[i], batched))
     # padded before the program: a single run is the batch of 6's program, not a new one
     assert _simulate_fn()._cache_size() == programs
+
+
+def test_the_horizon_is_data_one_program_with_each_horizons_bits(batch):
+    """``simulate`` passes ``n_steps`` as data (swarm_jax.params.SimOptions.program): 600 steps
+    and 300 run one program, and each variant gets the bits of a program compiled for its
+    horizon (``make_rollout`` called without ``n_steps``, the horizon in ``sim``)."""
+    from swarm_jax import rollout as R
+
+    c1 = jnp.linspace(-0.5, 1.5, 6)
+    p = replace_flat(as_arrays(Params()), **{"gains.c1": c1, "gains.c2": c1 + 1.0})
+    simulate(p, batch, DEFAULT_MODEL, SHORT)
+    programs = _simulate_fn()._cache_size()
+    half = dataclasses.replace(SHORT, n_steps=300)
+    shared, _ = simulate(p, batch, DEFAULT_MODEL, half)
+    assert _simulate_fn()._cache_size() == programs  # no program of its own
+    # the program compiled for 300 steps, on the batch as simulate pads it (whole lane blocks)
+    lanes = R._lane_fns()[0](p, batch, v_pad=R.LANES)
+    own = R.jit(make_rollout(DEFAULT_MODEL, half, "minor_axis"))(*lanes).metrics
+    _assert_metrics_identical(shared, jax.tree_util.tree_map(lambda x: x[:6], own))
+    assert not np.array_equal(np.asarray(shared.path_length),
+                              np.asarray(simulate(p, batch, DEFAULT_MODEL, SHORT)[0].path_length))
+
+
+def test_a_horizon_as_data_is_refused_where_the_program_cannot_take_it(batch):
+    p, scn = as_arrays(Params()), S.take(batch, 0)
+    recorded = SimOptions(n_steps=100, record_every=10)
+    with pytest.raises(SwarmJaxError, match="record_every"):
+        make_rollout(DEFAULT_MODEL, recorded)(p, scn, None, np.int32(100))
+    for bad in (605, 0, 2.0e3, np.ones(2, np.int32)):
+        with pytest.raises(SwarmJaxError, match="multiple of sim.metric_every"):
+            make_rollout(DEFAULT_MODEL, SHORT)(p, scn, None, bad)
 
 
 @pytest.fixture(scope="module")

@@ -216,6 +216,24 @@ def test_a_study_of_another_size_reads_the_program_and_keeps_each_rows_bits(tmp_
     pd.testing.assert_frame_equal(pick(a)[common], pick(b)[common], check_exact=True)
 
 
+def test_a_study_at_another_horizon_reads_the_program(tmp_path):
+    """The horizon is data of the chunk program (swarm_jax.params.SimOptions.program): the same
+    study over 200 steps instead of 300 reads the program from the cache, and its rows are
+    those of a shorter run (the replay tests check that they are the bits of a program
+    compiled for the horizon)."""
+    SW.program._chunk_program.cache_clear()
+    first, a = _run(tmp_path / "a", 7)
+    SW.program._chunk_program.cache_clear()  # lowered and compiled again, in this process
+    second, b = _run(tmp_path / "b", 7, "sim.n_steps=200")
+    assert (first["definition"]["sim"]["n_steps"], second["definition"]["sim"]["n_steps"]) == (
+        300, 200)
+    t = second["timing"][-1]
+    assert t["programs"] == 1 and t["programs_from_compilation_cache"] == 1
+    assert first["study_id"] != second["study_id"]
+    # 100 fewer steps of flight: every swarm has come a shorter way
+    assert (b["path_length"].to_numpy() < a["path_length"].to_numpy()).all()
+
+
 def test_ci_smoke_cli_outputs(tmp_path):
     cache = tmp_path / "xla_cache"
     r = _cli("sweep=ci_smoke", f"hydra.run.dir={tmp_path}", "execution.progress=false",

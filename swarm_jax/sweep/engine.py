@@ -269,13 +269,16 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     # one after another (programs in the order they first appear), so that each program is
     # used in one stretch and those done can be released (PROGRAMS_HELD); the table's order
     # is the readings' whatever order they ran in
+    # the horizon is data too (swarm_jax.params.SimOptions.program): studies that differ in
+    # their number of steps alone run one program
+    horizon = study.sim.horizon()
     plan = []  # per reading: its program (reading, sim), value switches and parameters
     for r in sorted({r for r, _ in todo}):
         key, values = program_reading(study.readings[r].model, study.controller)
         values = None if values is None else as_arrays(values, dtype)
         base = as_arrays(study.reading_params[r], dtype)
         sim = _neighbour_sim(study.sim, study.scenarios.batch, base, pts)
-        plan.append((r, (key, sim), values, base))
+        plan.append((r, (key, sim.program()), values, base))
     order = {k: i for i, k in enumerate(dict.fromkeys(p[1][0] for p in plan))}  # first seen
     plan.sort(key=lambda p: order[p[1][0]])  # stable: a program's readings stay in order
     first: dict = {}  # each program, in the order it is needed, and its first reading's data
@@ -288,7 +291,7 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
         idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
         values, base = first[prog]
         return lambda: fn.lower(base, pts_in, scn_in, idx0, idx0, study.own,
-                                values).compile()
+                                values, horizon).compile()
 
     # the next programs compile in threads while this one compiles or runs (building.py);
     # past PROGRAMS_HELD those done are released (each keeps its memory maps until then);
@@ -313,14 +316,14 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
                 out = compiled(base, pts_in, scn_in,
                                jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
                                jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), study.own,
-                               values)
+                               values, horizon)
                 if sim.neighbours == "cells":
                     out, overflow = out
                     host = {f: np.array(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
                     timing["overflow_reruns"] += _rerun_overflows(
                         host, np.asarray(overflow)[: len(v)], v, key, sim, tuple(points),
                         devices, base, pts_in, scn_in, study.scenarios, n_s, study.controller,
-                        study.own, values)
+                        study.own, values, horizon)
                 else:
                     host = {f: np.asarray(getattr(out, f))[: len(v)] for f in METRIC_NAMES}
                 t1 = time.perf_counter()

@@ -30,11 +30,14 @@ from swarm_jax.sweep.study import StudyError
 
 def make_chunk_fn(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
                   controller: Controller = PAPER, batching: str = "auto") -> Callable:
-    """``f(base, points, scenarios, p_idx, s_idx, own=None, values=None) -> Metrics (C,)``:
-    gathers each variant's parameters and scenario inside the compiled program, then rolls the
-    chunk out under ``controller`` (``own``: its params). ``values``: the reading's value
-    switches as data (:class:`~swarm_jax.params.SwitchValues`, for a ``model`` that is a
-    :meth:`~swarm_jax.params.ModelOptions.program`); ``None``: ``model``'s own, static.
+    """``f(base, points, scenarios, p_idx, s_idx, own=None, values=None, n_steps=None) ->
+    Metrics (C,)``: gathers each variant's parameters and scenario inside the compiled program,
+    then rolls the chunk out under ``controller`` (``own``: its params). ``values``: the
+    reading's value switches as data (:class:`~swarm_jax.params.SwitchValues`, for a ``model``
+    that is a :meth:`~swarm_jax.params.ModelOptions.program`); ``None``: ``model``'s own,
+    static. ``n_steps``: the horizon as data (:meth:`~swarm_jax.params.SimOptions.horizon`,
+    for a ``sim`` that is a :meth:`~swarm_jax.params.SimOptions.program`); ``None``:
+    ``sim.n_steps``, static.
 
     On the neighbour path (``sim.neighbours == "cells"``, with ``sim.capacities``) it returns
     ``(Metrics (C,), overflow (C,))``: the variants flagged in ``overflow`` outgrew the
@@ -46,12 +49,12 @@ def make_chunk_fn(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
     make_rollout(model, sim, batching, controller=controller)  # refuses bad options here
 
     def chunk(base: Params, points: dict, scn: S.Scenario, p_idx, s_idx, own=None,
-              values: SwitchValues | None = None):
+              values: SwitchValues | None = None, n_steps=None):
         over = {k: points[k][p_idx] for k in swept}
         params = replace_flat(base, **over) if over else base
         reading = model if values is None else model.traced(values)
         rollout = make_rollout(reading, sim, batching, controller=controller)
-        out = rollout(params, jax.tree_util.tree_map(lambda x: x[s_idx], scn), own)
+        out = rollout(params, jax.tree_util.tree_map(lambda x: x[s_idx], scn), own, n_steps)
         return (out.metrics, out.overflow) if cells else out.metrics
 
     return chunk
@@ -74,9 +77,10 @@ def program_reading(model: ModelOptions, controller: Controller = PAPER
 def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
                    devices: tuple, controller: Controller = PAPER, batching: str = "minor_axis"
                    ) -> tuple[Callable, NamedSharding, NamedSharding]:
-    """The jitted chunk function of a program's reading (:func:`program_reading`), and its
-    (replicated, batch) shardings: ``fn(base, points, scenarios, p_idx, s_idx, own,
-    values)``. ``batching``: the layout decided for the study's scenes
+    """The jitted chunk function of a program's reading (:func:`program_reading`) and options
+    (``sim``: a :meth:`~swarm_jax.params.SimOptions.program`, the horizon then data), and its
+    (replicated, batch) shardings: ``fn(base, points, scenarios, p_idx, s_idx, own, values,
+    n_steps)``. ``batching``: the layout decided for the study's scenes
     (:func:`swarm_jax.rollout.layout`); ``per_variant`` on several devices runs each device's
     share of the chunk as its own loop (``shard_map``), the loop a single run compiles.
 
@@ -88,9 +92,9 @@ def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
     chunk = make_chunk_fn(model, sim, swept, controller, batching)
     if batching == "per_variant" and len(devices) > 1:
         chunk = jax.shard_map(chunk, mesh=mesh, in_specs=(P(), P(), P(), P("v"), P("v"), P(),
-                                                          P()),
+                                                          P(), P()),
                               out_specs=P("v"), check_vma=False)
-    fn = jit(chunk, in_shardings=(rep, rep, rep, bat, bat, rep, rep), out_shardings=bat)
+    fn = jit(chunk, in_shardings=(rep, rep, rep, bat, bat, rep, rep, rep), out_shardings=bat)
     return fn, rep, bat
 
 

@@ -27,7 +27,7 @@ def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: Mod
                      sim: SimOptions, swept: tuple[str, ...], devices: tuple, base: Params,
                      pts: dict, batch: S.Scenario, scenarios: ScenarioSet, n_s: int,
                      controller: Controller = PAPER,
-                     own=None, values: SwitchValues | None = None) -> int:
+                     own=None, values: SwitchValues | None = None, n_steps=None) -> int:
     """Rerun the variants of a chunk whose neighbour lists overflowed (``overflow`` ``(C,)``,
     the bits of :data:`swarm_jax.neighbours.OVERFLOW`) under the project's one rerun policy
     (:func:`swarm_jax.neighbours.rerun_overflows`: the capacities they outgrew doubled, until
@@ -36,7 +36,8 @@ def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: Mod
     the tables the chunk program took (:func:`swarm_jax.sweep.program.padded_tables`);
     ``scenarios``: the study's scenario set (its layout). ``model`` and
     ``values``: the chunk's program reading and value switches
-    (:func:`swarm_jax.sweep.program.program_reading`)."""
+    (:func:`swarm_jax.sweep.program.program_reading`); ``sim`` and ``n_steps``: its program's
+    options and horizon (:meth:`swarm_jax.params.SimOptions.program`)."""
     def rerun(todo, sim):
         fn, _, bat = _chunk_program(model, sim, swept, devices, controller,
                                     scenarios.batching)
@@ -46,7 +47,8 @@ def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: Mod
         vp = np.concatenate([vt, np.full(size - len(vt), vt[-1])])
         out, again = fn(base, pts, batch,
                         jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
-                        jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), own, values)
+                        jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), own, values,
+                        n_steps)
         for f in METRIC_NAMES:
             host[f][todo] = np.asarray(getattr(out, f))[: len(todo)]
         return np.asarray(again)[: len(todo)]

@@ -12,6 +12,10 @@ the ratio of their fastest calls (the robust figure while other work shares the 
 
 ``--params`` sets parameters of the target run only (e.g. ``sim.v_max=6 sim.u_max=2``), to
 measure the cost of an option with one revision (``--base`` omitted: the same tree twice).
+``--horizon-data``: the target's program takes the horizon as data (``make_rollout``'s
+``n_steps``, as ``simulate`` and a study's chunks run it); with ``--base`` omitted, the horizon
+in the program against the horizon as data, and the script checks that both give every
+variant the same bits (``np.array_equal``).
 """
 
 from __future__ import annotations
@@ -47,7 +51,7 @@ READING = {"obstacle_sum": "sum", "rotation_gain_force": "sum_sensed",
            "rotation_gain_norm": "sum_of_norms", "link_kd": "zero_at_r0"}
 
 
-def _compile(path: Path, case: dict, overrides: dict):
+def _compile(path: Path, case: dict, overrides: dict, horizon_data: bool = False):
     import jax
 
     P, R = _import_tree(path)
@@ -63,10 +67,15 @@ def _compile(path: Path, case: dict, overrides: dict):
                                     P.as_arrays(params, scn.robot_x.dtype))
     params, scn = _shard(params, case["batch"]), _shard(scn, case["batch"])
     sim = P.SimOptions(n_steps=case["n_steps"], metric_every=10)
-    fn = R.jit(R.make_rollout(P.ModelOptions(**READING), sim))
-    compiled = fn.lower(params, scn).compile()
-    jax.block_until_ready(compiled(params, scn))
-    return lambda: jax.block_until_ready(compiled(params, scn))
+    if horizon_data:  # the program of sim.program(), the number of steps passed in
+        rollout = R.make_rollout(P.ModelOptions(**READING), sim.program())
+        fn = R.jit(lambda p, s, n: rollout(p, s, None, n))
+        args = (params, scn, sim.horizon())
+    else:
+        fn, args = R.jit(R.make_rollout(P.ModelOptions(**READING), sim)), (params, scn)
+    compiled = fn.lower(*args).compile()
+    jax.block_until_ready(compiled(*args))
+    return lambda: jax.block_until_ready(compiled(*args))
 
 
 def main(argv=None) -> None:
@@ -79,6 +88,8 @@ def main(argv=None) -> None:
     ap.add_argument("--batch", type=int, default=4096)
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--params", nargs="*", default=[], help="NAME=VALUE for the target only")
+    ap.add_argument("--horizon-data", action="store_true",
+                    help="the target takes the horizon as data (make_rollout's n_steps)")
     ap.add_argument("--out", type=Path)
     a = ap.parse_args(argv)
     configure_jax(a.devices)
@@ -91,7 +102,16 @@ def main(argv=None) -> None:
         elif a.base:
             base_tree = extract_revision(a.base, Path(tmp))
         runs = {"base": _compile(base_tree, case, {}),
-                "target": _compile(a.target, case, overrides)}
+                "target": _compile(a.target, case, overrides, a.horizon_data)}
+    if a.horizon_data and not a.base and not overrides:
+        import jax
+        import numpy as np
+
+        outs = [jax.tree_util.tree_leaves(run()) for run in runs.values()]
+        same = all(np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True)
+                   for x, y in zip(*outs, strict=True))
+        print(f"the horizon in the program and as data: "
+              f"{'the same bits' if same else 'OTHER BITS'} for every variant and metric")
     times: dict[str, list[float]] = {k: [] for k in runs}
     for _ in range(a.rounds):
         for k, run in runs.items():

@@ -597,6 +597,10 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     reports its own steps in turn). Top level, not ``vmap``. The results are the same bits
     with it and without it.
 
+    The horizon is data of the program (:meth:`~swarm_jax.params.SimOptions.program`): runs
+    that differ in ``sim.n_steps`` alone, with no trajectory recorded, run one compiled
+    program, each with the bits of a program compiled for its horizon.
+
     ``sim.neighbours`` is decided here (``auto``: by the scenario's size) and the neighbour
     lists are sized from the scenario (:func:`swarm_jax.neighbours.resolve`). A variant whose
     lists overflow is rerun, alone, with the overflowing capacities doubled until it fits; its

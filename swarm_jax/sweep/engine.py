@@ -12,7 +12,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
@@ -247,7 +246,8 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     n_s = study.scenarios.size
     n_var = manifest["n_points"] * n_s
     dtype = study.scenarios.batch.robot_x.dtype
-    pts = {k: jnp.asarray(v, dtype) for k, v in points.items()}
+    # host data goes to the device as it is (scenarios.on_device): no conversion programs
+    pts = {k: np.asarray(v, dtype) for k, v in points.items()}
     # what the chunk programs take: the tables padded to table_rows rows (64, then powers of
     # two), so that a study of another grid size or scenario count within them passes the
     # same shapes and reads the program back instead of compiling it
@@ -288,7 +288,7 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     def build(prog):  # lowered with its first reading's parameters (any reading's would do)
         fn, _, bat = _chunk_program(*prog, tuple(points), devices, study.controller,
                                     study.scenarios.batching)
-        idx0 = jax.device_put(jnp.zeros(C_pad, jnp.int32), bat)
+        idx0 = jax.device_put(np.zeros(C_pad, np.int32), bat)
         values, base = first[prog]
         return lambda: fn.lower(base, pts_in, scn_in, idx0, idx0, study.own,
                                 values, horizon).compile()
@@ -314,8 +314,8 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
                 vp = np.concatenate([v, np.full(C_pad - len(v), v[-1])])  # pad with a repeat
                 t0 = time.perf_counter()
                 out = compiled(base, pts_in, scn_in,
-                               jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
-                               jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), study.own,
+                               jax.device_put(np.asarray(vp // n_s, np.int32), bat),
+                               jax.device_put(np.asarray(vp % n_s, np.int32), bat), study.own,
                                values, horizon)
                 if sim.neighbours == "cells":
                     out, overflow = out

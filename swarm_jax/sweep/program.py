@@ -8,7 +8,6 @@ import functools
 from collections.abc import Callable
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jax.sharding import PartitionSpec as P
@@ -123,8 +122,8 @@ def padded_tables(points: dict, batch: S.Scenario) -> tuple[dict, S.Scenario]:
         extra = table_rows(x.shape[0]) - x.shape[0]
         return np.concatenate([x, np.repeat(x[-1:], extra, axis=0)]) if extra else x
 
-    return ({k: jnp.asarray(pad(v)) for k, v in points.items()},
-            jax.tree_util.tree_map(lambda x: jnp.asarray(pad(x)), batch))
+    return ({k: S.on_device(pad(v)) for k, v in points.items()},
+            jax.tree_util.tree_map(lambda x: S.on_device(pad(x)), batch))
 
 
 def _neighbour_sim(sim: SimOptions, scn: S.Scenario, base: Params, pts: dict) -> SimOptions:

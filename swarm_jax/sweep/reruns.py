@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from swarm_jax import neighbours as N
@@ -46,8 +45,8 @@ def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: Mod
         vt = v[todo]
         vp = np.concatenate([vt, np.full(size - len(vt), vt[-1])])
         out, again = fn(base, pts, batch,
-                        jax.device_put(jnp.asarray(vp // n_s, jnp.int32), bat),
-                        jax.device_put(jnp.asarray(vp % n_s, jnp.int32), bat), own, values,
+                        jax.device_put(np.asarray(vp // n_s, np.int32), bat),
+                        jax.device_put(np.asarray(vp % n_s, np.int32), bat), own, values,
                         n_steps)
         for f in METRIC_NAMES:
             host[f][todo] = np.asarray(getattr(out, f))[: len(todo)]

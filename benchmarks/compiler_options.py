@@ -28,6 +28,7 @@ OPTIONS = {
     "project": {},
     "legacy_emitters": {"xla_cpu_use_fusion_emitters": False},
     "w256": {"xla_cpu_prefer_vector_width": 256},
+    "cheap_llvm": {"xla_llvm_disable_expensive_passes": True},
     "none": None,
 }
 

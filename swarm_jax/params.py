@@ -402,6 +402,9 @@ class SimOptions:
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise SwarmJaxError(f"sim.{key} must be a positive integer, got {v!r}")
         _check_choice("sim.integrator", self.integrator, Integrator)
+        if self.n_steps >= 2**31:  # the horizon the program takes is an int32 (horizon())
+            raise SwarmJaxError(f"sim.n_steps must be below 2**31 (the horizon is an int32 in "
+                                f"the program), got {self.n_steps}")
         if self.n_steps % self.metric_every:
             raise SwarmJaxError(f"sim.n_steps ({self.n_steps}) must be a multiple of "
                                 f"sim.metric_every ({self.metric_every})")

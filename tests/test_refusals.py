@@ -349,6 +349,9 @@ API_CASES = [
      "sim.n_steps must be a positive integer, got 1.5"),
     ("SimOptions(metric_every=-1)", lambda: SimOptions(metric_every=-1),
      "sim.metric_every must be a positive integer"),
+    ("SimOptions(n_steps=2**31)", lambda: SimOptions(n_steps=2**31),
+     "sim.n_steps must be below 2**31 (the horizon is an int32 in the program), "
+     "got 2147483648"),
     ("SimOptions(n_steps=105)", lambda: SimOptions(n_steps=105),
      "sim.n_steps (105) must be a multiple of sim.metric_every (10)"),
     ("SimOptions(record_every=-10)", lambda: SimOptions(record_every=-10),

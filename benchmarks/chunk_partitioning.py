@@ -45,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
         _neighbour_sim,
         padded_tables,
         program_reading,
+        variant_indices,
     )
 
     jax.config.update("jax_enable_compilation_cache", False)
@@ -78,8 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                                    in_specs=(P(), P(), P(), P("v"), P("v"), P(), P(), P()),
                                    out_specs=P("v"), check_vma=False),
                      in_shardings=(rep, rep, rep, bat, bat, rep, rep, rep), out_shardings=bat)
-        args[name] = (base, pts_in, scn_in, jax.device_put(jnp.asarray(v // n_s, jnp.int32), bat),
-                      jax.device_put(jnp.asarray(v % n_s, jnp.int32), bat), study.own, values,
+        args[name] = (base, pts_in, scn_in, *variant_indices(v, n_s, bat), study.own, values,
                       horizon)
         t0 = time.perf_counter()
         programs[name] = fn.lower(*args[name]).compile()

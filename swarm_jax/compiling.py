@@ -5,7 +5,7 @@ engine's timing both count.
 
     with compile_clock() as clock:
         metrics, traj = simulate(...)
-    clock.seconds, clock.programs, clock.cached
+    clock.seconds, clock.programs, clock.cached, clock.names
 """
 
 from __future__ import annotations
@@ -28,21 +28,25 @@ _CACHE_HIT = "/jax/compilation_cache/cache_hits"
 class CompileClock:
     """Seconds spent building programs (tracing, lowering, then compiling or reading from the
     persistent compilation cache), how many were built (``programs``) and how many of those
-    were read from the cache (``cached``) rather than compiled."""
+    were read from the cache (``cached``) rather than compiled, and the built programs' names
+    (``names``: ``jit(run)`` is :func:`swarm_jax.simulate`'s rollout)."""
 
     seconds: float = 0.0
     programs: int = 0
     cached: int = 0
+    names: list[str] = dataclasses.field(default_factory=list)
     #: the thread whose events count: JAX reports them in the thread that builds the
     #: program, and a study builds several at once in threads (swarm_jax.sweep.building)
     thread: int = dataclasses.field(default_factory=threading.get_ident)
 
-    def __call__(self, event: str, duration: float, **_) -> None:
+    def __call__(self, event: str, duration: float, **kw) -> None:
         if threading.get_ident() != self.thread:
             return
         if event in _COMPILE_EVENTS:
             self.seconds += duration
-            self.programs += event == _COMPILE_EVENTS[-1]
+            if event == _COMPILE_EVENTS[-1]:
+                self.programs += 1
+                self.names.append(kw.get("fun_name", "?"))
 
     def hit(self, event: str, **_) -> None:
         if threading.get_ident() != self.thread:

@@ -494,7 +494,6 @@ def dtype_violations(flat: dict, dtype) -> list[tuple[str, object]]:
     float32 ``tiny`` = 1.2e-38), and a length (:data:`LENGTHS`) above the largest safe
     coordinate, ``sqrt(finfo.max) / 4`` (its square must stay finite; float32: 4.6e18).
     Checked in float64, so the rules of float32 are those a float64 run does not have."""
-
     fi = np.finfo(dtype)
     name = np.dtype(dtype).name
     length = float(np.sqrt(fi.max) / 4)
@@ -526,7 +525,6 @@ def param_violations(flat: dict, dtype=None) -> list[tuple[str, object]]:
     obey eq. (20)'s rules: ``-1 < c1``, ``0 < c2``, ``c1 < c2``. With ``dtype`` (the run's
     float dtype) the rules of :func:`dtype_violations` too.
     """
-
     if isinstance(flat, Params):
         flat = flat_params(flat)
     f = {k: np.asarray(v, dtype=float) for k, v in flat.items()}
@@ -571,7 +569,6 @@ def validate_params(params: Params, dtype=None) -> None:
     dtype of the run (``float32``, ``float64``), whose range the values must fit
     (:func:`dtype_violations`); None checks the rules of every dtype only.
     """
-
     flat = _check_leaves(params)
     for message, bad in param_violations(flat, dtype):
         keys = [k for k in flat if message.startswith(k) or f" {k}" in message]
@@ -584,7 +581,6 @@ def _check_leaves(params) -> dict:
     """Refuse a ``Params`` whose structure or leaves are not numbers (a string, None, a
     complex), naming the key, before any rule is read; returns its :func:`flat_params` (the
     names the rules read)."""
-
     if not isinstance(params, Params):
         raise SwarmJaxError(f"params must be a swarm_jax.Params, got {type(params).__name__}")
     for group, cls in (("gains", Gains), ("sim", SimParams), ("metric", MetricParams)):
@@ -602,6 +598,5 @@ def _check_leaves(params) -> dict:
 
 
 def _offending(v, bad):
-
     v = np.broadcast_to(v, np.shape(bad))
     return v.item() if v.ndim == 0 else v[bad][:3].tolist()

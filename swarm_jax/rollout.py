@@ -523,8 +523,7 @@ def _run(params, scn, own, model, sim, batching, controller=PAPER, top: bool = T
     fn = _simulate_fn(top)
     batching = resolve_batching(batching, scn.n_robots, scn.n_obstacles)
     extra = {"progress": True} if progress else {}  # none: the call it always was
-    steps = sim.horizon() if top else None
-    sim = sim.program() if top else sim
+    steps, sim = (sim.horizon(), sim.program()) if top else (None, sim)
     if batching != "minor_axis" or not top:
         return Rollout(*fn(params, scn, own, steps, model, sim, batching, controller, **extra))
     batch = batch_shape(params, scn)

@@ -1,6 +1,5 @@
 """The batched rollout: transformations agree, padding is invisible, divergence is contained."""
 
-import contextlib
 import dataclasses
 
 import jax
@@ -10,28 +9,12 @@ import pytest
 
 import swarm_jax as sj
 from swarm_jax import scenarios as S
+from swarm_jax.compiling import compile_clock
 from swarm_jax.errors import SwarmJaxError
 from swarm_jax.params import DEFAULT_MODEL, Params, SimOptions, as_arrays, replace_flat
 from swarm_jax.rollout import make_rollout, simulate
 
 SHORT = SimOptions(n_steps=600, metric_every=10)
-
-
-@contextlib.contextmanager
-def compiled():
-    """The names of the programs compiled (or read from the compilation cache) in the block:
-    ``simulate``'s rollout program is ``jit(run)``."""
-    names: list[str] = []
-
-    def on(event, duration, **kw):
-        if event == "/jax/core/compile/backend_compile_duration":
-            names.append(kw.get("fun_name", "?"))
-
-    jax.monitoring.register_event_duration_secs_listener(on)
-    try:
-        yield names
-    finally:
-        jax.monitoring.unregister_event_duration_listener(on)
 
 
 def _metrics_np(m):
@@ -67,11 +50,11 @@ def test_batched_equals_loop_bit_for_bit_and_vmap_to_tolerance(batch):
     _assert_metrics_equal(batched, vmapped)  # another layout: other roundings
     for i in range(6):
         pi = replace_flat(params, **{"gains.c1": c1[i], "gains.c2": c1[i] + 1.0})
-        with compiled() as names:
+        with compile_clock() as clock:
             single, _ = simulate(pi, S.take(batch, i), DEFAULT_MODEL, SHORT)
         _assert_metrics_identical(single, jax.tree_util.tree_map(lambda x, i=i: x[i], batched))
         # padded before the program: a single run is the batch of 6's program, not a new one
-        assert "jit(run)" not in names, names
+        assert "jit(run)" not in clock.names, clock.names
 
 
 def test_the_horizon_is_data_one_program_with_each_horizons_bits(batch):
@@ -84,9 +67,9 @@ def test_the_horizon_is_data_one_program_with_each_horizons_bits(batch):
     p = replace_flat(as_arrays(Params()), **{"gains.c1": c1, "gains.c2": c1 + 1.0})
     simulate(p, batch, DEFAULT_MODEL, SHORT)
     half = dataclasses.replace(SHORT, n_steps=300)
-    with compiled() as names:
+    with compile_clock() as clock:
         shared, _ = simulate(p, batch, DEFAULT_MODEL, half)
-    assert "jit(run)" not in names, names  # no program of its own
+    assert "jit(run)" not in clock.names, clock.names  # no program of its own
     # the program compiled for 300 steps, on the batch as simulate pads it (whole lane blocks)
     lanes = R._lane_fns()[0](p, batch, v_pad=R.LANES)
     own = R.jit(make_rollout(DEFAULT_MODEL, half, "minor_axis"))(*lanes).metrics

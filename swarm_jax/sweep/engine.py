@@ -45,6 +45,7 @@ from swarm_jax.sweep.program import (
     _neighbour_sim,
     padded_tables,
     program_reading,
+    variant_indices,
 )
 from swarm_jax.sweep.reruns import _rerun_overflows
 from swarm_jax.sweep.study import Execution, Study, StudyError, study_size_problem
@@ -246,7 +247,8 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
     n_s = study.scenarios.size
     n_var = manifest["n_points"] * n_s
     dtype = study.scenarios.batch.robot_x.dtype
-    # host data goes to the device as it is (scenarios.on_device): no conversion programs
+    # kept on the host: padded_tables puts them on the device as they are (no conversion
+    # programs)
     pts = {k: np.asarray(v, dtype) for k, v in points.items()}
     # what the chunk programs take: the tables padded to table_rows rows (64, then powers of
     # two), so that a study of another grid size or scenario count within them passes the
@@ -313,9 +315,7 @@ def _compute(study: Study, out_dir: Path, manifest: dict, points: dict,
                 v = np.arange(k * C, min((k + 1) * C, n_var))
                 vp = np.concatenate([v, np.full(C_pad - len(v), v[-1])])  # pad with a repeat
                 t0 = time.perf_counter()
-                out = compiled(base, pts_in, scn_in,
-                               jax.device_put(np.asarray(vp // n_s, np.int32), bat),
-                               jax.device_put(np.asarray(vp % n_s, np.int32), bat), study.own,
+                out = compiled(base, pts_in, scn_in, *variant_indices(vp, n_s, bat), study.own,
                                values, horizon)
                 if sim.neighbours == "cells":
                     out, overflow = out

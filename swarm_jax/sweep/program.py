@@ -97,6 +97,14 @@ def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
     return fn, rep, bat
 
 
+def variant_indices(v: np.ndarray, n_s: int, sharding: NamedSharding) -> tuple:
+    """``(p_idx, s_idx)`` of variants ``v`` (variant ``point * n_s + scenario``) as a chunk
+    program takes them: int32, on the batch ``sharding``, put there from the host as they
+    are."""
+    return (jax.device_put(np.asarray(v // n_s, np.int32), sharding),
+            jax.device_put(np.asarray(v % n_s, np.int32), sharding))
+
+
 #: The fewest rows of a padded points table or scenario batch (:func:`table_rows`): a
 #: small table costs nothing in the program, and every study of up to 64 points (or
 #: scenarios) shares one shape.

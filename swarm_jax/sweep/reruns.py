@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 
-import jax
 import numpy as np
 
 from swarm_jax import neighbours as N
@@ -18,7 +17,7 @@ from swarm_jax.params import (
     SimOptions,
     SwitchValues,
 )
-from swarm_jax.sweep.program import _chunk_program
+from swarm_jax.sweep.program import _chunk_program, variant_indices
 from swarm_jax.sweep.study import ScenarioSet, StudyError
 
 
@@ -44,10 +43,7 @@ def _rerun_overflows(host: dict, overflow: np.ndarray, v: np.ndarray, model: Mod
         size = math.ceil(len(todo) / block) * block
         vt = v[todo]
         vp = np.concatenate([vt, np.full(size - len(vt), vt[-1])])
-        out, again = fn(base, pts, batch,
-                        jax.device_put(np.asarray(vp // n_s, np.int32), bat),
-                        jax.device_put(np.asarray(vp % n_s, np.int32), bat), own, values,
-                        n_steps)
+        out, again = fn(base, pts, batch, *variant_indices(vp, n_s, bat), own, values, n_steps)
         for f in METRIC_NAMES:
             host[f][todo] = np.asarray(getattr(out, f))[: len(todo)]
         return np.asarray(again)[: len(todo)]

@@ -53,7 +53,7 @@ def time_compile(size: str, batching: str, options: str, steps: int) -> dict:
     scn, p = scene(size), sj.Params()
     sim = sj.SimOptions(n_steps=steps, metric_every=10, neighbours="dense")
     b = R.resolve_batching(batching, scn.n_robots, scn.n_obstacles)
-    p, scn = (R._lane_fns()[0](p, scn, v_pad=R.LANES) if b == "minor_axis"
+    p, scn = (R.pad_to_lanes(p, scn, R.LANES) if b == "minor_axis"
               else (sj.params.as_arrays(p, scn.robot_x.dtype), scn))
     fn = R._simulate_fn(True)
     t0 = time.perf_counter()

@@ -24,8 +24,9 @@ run take the same one): the lane layout ``minor_axis`` for small scenes such as 
 
 **Lane padding.** On the lane layout the batch is padded to a multiple of :data:`LANES` variants
 (repeating the last one) and laid out ``(n, 1, V)``; :func:`simulate` pads before the compiled
-program, so every batch of as many blocks (a single run, 23 variants, 64) runs one program,
-compiled once.
+program, on the host (:func:`pad_to_lanes`, and :func:`unpad` after it: copies of values, no
+program of their own), so every batch of as many blocks (a single run, 23 variants, 64) runs
+one program, compiled once.
 Measured, a variant's results are then the same bits in a batch of 1, of 17 or of 4096, at any
 position and on one or two devices (``tests/test_rollout.py``);
 unpadded, XLA:CPU compiled a short or ragged batch to other vector code (other fused
@@ -481,30 +482,38 @@ def _simulate_fn(top_level: bool = True) -> Callable:
     return jit(run, static_argnames=names) if top_level else jax.jit(run, static_argnames=names)
 
 
-@cache
-def _lane_fns() -> tuple[Callable, Callable]:
-    """``pad(params, scn, v_pad)``: the batch flattened and padded to ``v_pad`` variants
-    (repeating the last), batch-major; ``unpad(out, batch)``: the first ``prod(batch)``
-    variants of a padded result, reshaped to ``batch``. Each one small program per shape."""
+def pad_to_lanes(params: Params, scn: Scenario, v_pad: int) -> tuple[Params, Scenario]:
+    """The batch of ``params`` and ``scn`` flattened and padded to ``v_pad`` variants (repeating
+    the last), batch-major ``(v_pad, *own)``: what the lane layout's program takes. On the
+    host, in NumPy: a copy of values, no compiled program (a small jitted one per shape cost
+    every process a trace, a lowering and a cache read). Params cast to the scenario's dtype
+    (NumPy rounds as XLA does)."""
+    batch = batch_shape(params, scn)
+    v = math.prod(batch)
+    scn_nd = scn.robot_x.ndim - 1
 
-    def pad(params, scn, v_pad):
-        batch = batch_shape(params, scn)
-        v = math.prod(batch)
-        scn_nd = scn.robot_x.ndim - 1
+    def flat(x, own):
+        tail = x.shape[x.ndim - own:]
+        x = np.broadcast_to(x, batch + tail).reshape((v,) + tail)
+        return np.concatenate([x, np.repeat(x[-1:], v_pad - v, 0)], 0) if v_pad > v else x
 
-        def flat(x, own):
-            x = jnp.broadcast_to(x, batch + x.shape[x.ndim - own:])
-            return _to_lanes(x, own, v, v_pad)[0]
+    dtype = scn.robot_x.dtype
+    return (jax.tree_util.tree_map(lambda x: flat(np.asarray(x, dtype), 0), params),
+            jax.tree_util.tree_map(lambda x: flat(np.asarray(x), np.ndim(x) - scn_nd), scn))
 
-        return (jax.tree_util.tree_map(lambda x: flat(jnp.asarray(x, scn.robot_x.dtype), 0),
-                                       params),
-                jax.tree_util.tree_map(lambda x: flat(x, x.ndim - scn_nd), scn))
 
-    def unpad(out, batch):
-        v = math.prod(batch)
-        return jax.tree_util.tree_map(lambda x: x[:v].reshape(batch + x.shape[1:]), out)
+def unpad(out, batch: tuple[int, ...]):
+    """The first ``prod(batch)`` variants of a padded, batch-major result (leaves
+    ``(v_pad, ...)``), reshaped to ``batch``: JAX arrays, sliced on the host (no compiled
+    program); a result of whole lane blocks in a flat batch is returned as it is."""
+    v = math.prod(batch)
 
-    return (jax.jit(pad, static_argnames="v_pad"), jax.jit(unpad, static_argnames="batch"))
+    def one(x):
+        if x.shape[0] == v and len(batch) == 1:
+            return x
+        return jax.device_put(np.asarray(x)[:v].reshape(batch + x.shape[1:]))
+
+    return jax.tree_util.tree_map(one, out)
 
 
 def _run(params, scn, own, model, sim, batching, controller=PAPER, top: bool = True,
@@ -528,10 +537,9 @@ def _run(params, scn, own, model, sim, batching, controller=PAPER, top: bool = T
         return Rollout(*fn(params, scn, own, steps, model, sim, batching, controller, **extra))
     batch = batch_shape(params, scn)
     v_pad = -(-math.prod(batch) // LANES) * LANES
-    pad, unpad = _lane_fns()
-    out = fn(*pad(params, scn, v_pad=v_pad), own, steps, model, sim, batching, controller,
+    out = fn(*pad_to_lanes(params, scn, v_pad), own, steps, model, sim, batching, controller,
              **extra)
-    return Rollout(*unpad(out, batch=batch))
+    return Rollout(*unpad(out, batch))
 
 
 def _concrete(tree) -> bool:

@@ -614,4 +614,10 @@ def take(scn: Scenario, i) -> Scenario:
     """Scenario(s) ``i`` of a batch: leaves ``(V, n)`` -> ``(n,)`` (an int ``i``) or
     ``(len(i), n)`` (an index array)."""
     check_type("scenario", scn, Scenario)
-    return jax.tree_util.tree_map(lambda x: x[i], scn)
+    leaves = jax.tree_util.tree_leaves((scn, i))
+    if any(isinstance(x, jax.core.Tracer) for x in leaves):
+        return jax.tree_util.tree_map(lambda x: x[i], scn)
+    # concrete: indexed on the host (a copy of values; indexing a JAX array compiles a small
+    # program per shape, which every process traces and reads back again)
+    idx = np.asarray(i)
+    return jax.tree_util.tree_map(lambda x: on_device(np.asarray(x)[idx]), scn)

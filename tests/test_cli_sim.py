@@ -30,15 +30,17 @@ def test_swarm_sim_writes_metrics_and_figures(tmp_path):
     lines = r.stdout.splitlines()
     assert lines[0].startswith("swarm-sim: paper_wall (4 robots, 10 obstacle points), "
                                "every equation as printed, limits=paper;")
-    assert ("400 steps of 0.05 s (20 s simulated); 1 rollout program to compile, with 2 small "
-            "ones padding the batch") in lines[0]
+    assert ("400 steps of 0.05 s (20 s simulated); 1 rollout program to compile, the batch "
+            "padded to whole lane blocks") in lines[0]
     assert lines[1] == "compiling and running 400 steps ..."
     # compiled, or read from the test run's compilation cache: said as such either way
     assert re.fullmatch(r"done in [\d.]+ s: (compiling [\d.]+ s \(\d+ programs?\)|loading "
                         r"[\d.]+ s \(\d+ programs? read from the compilation cache\)|"
                         r"compiling or loading [\d.]+ s \(\d+ programs, \d+ read from the "
                         r"compilation cache\)), running [\d.]+ s", lines[2]), lines[2]
-    assert record["programs"]["built"] == 3  # as the first line says: rollout, pad, unpad
+    # as the first line says: the rollout alone (the padding and the scenario's selection
+    # are done on the host)
+    assert record["programs"]["built"] == 1
     metric = next(i for i, x in enumerate(lines) if x.startswith("  min_pair_distance "))
     drawing = lines.index("drawing the figures and the animation ...")
     assert metric < drawing

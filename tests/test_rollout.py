@@ -71,7 +71,7 @@ def test_the_horizon_is_data_one_program_with_each_horizons_bits(batch):
         shared, _ = simulate(p, batch, DEFAULT_MODEL, half)
     assert "jit(run)" not in clock.names, clock.names  # no program of its own
     # the program compiled for 300 steps, on the batch as simulate pads it (whole lane blocks)
-    lanes = R._lane_fns()[0](p, batch, v_pad=R.LANES)
+    lanes = R.pad_to_lanes(p, batch, R.LANES)
     own = R.jit(make_rollout(DEFAULT_MODEL, half, "minor_axis"))(*lanes).metrics
     _assert_metrics_identical(shared, jax.tree_util.tree_map(lambda x: x[:6], own))
     assert not np.array_equal(np.asarray(shared.path_length),

@@ -95,6 +95,25 @@ def test_a_batchs_scenario_i_does_not_depend_on_the_batch_size():
     np.testing.assert_allclose(np.asarray(traced.robot_x), np.asarray(few.robot_x)[:3], rtol=1e-6)
 
 
+def test_take_selects_on_the_host_and_compiles_nothing():
+    """``take`` of a concrete batch indexes on the host (each call compiled a small program per
+    shape before, which every process traced and read back); the same arrays as indexing the
+    JAX arrays, an index array included; under ``jax.jit`` it indexes in the program."""
+    batch = S.make_batch(S.ScenarioSpec(family="u_trap", n_robots=3, n_obstacles=8), 2, 5)
+    for i in (3, -1, np.array([4, 0, 4])):
+        with compile_clock() as clock:
+            got = S.take(batch, i)
+        assert clock.names == [], clock.names
+        for x, y in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(batch),
+                        strict=True):
+            assert isinstance(x, jax.Array) and x.dtype == y.dtype
+            assert np.array_equal(np.asarray(x), np.asarray(y)[i])
+    inside = jax.jit(lambda b, i: S.take(b, i).robot_x)(batch, 3)
+    assert np.array_equal(np.asarray(inside), np.asarray(batch.robot_x)[3])
+    with pytest.raises(IndexError):
+        S.take(batch, 5)
+
+
 def test_pad_appends_masked_robots_and_obstacles_and_keeps_the_rest():
     scn = S.paper_u_trap()
     p = S.pad(scn, n_robots=6, n_obstacles=scn.n_obstacles + 3)

@@ -7,8 +7,10 @@ figures from it).
 
 from __future__ import annotations
 
+import importlib
 import json
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -74,6 +76,30 @@ def write_figures(out_dir: Path, scn, traj, params, metrics: dict, title: str,
     return paths
 
 
+#: What the outputs of a recorded run import (the stored run's xarray and SciPy NetCDF
+#: writer, the figures' Matplotlib): imported while the run computes, see :func:`preload`.
+OUTPUT_MODULES = ("xarray", "scipy.io", "swarm_jax.plots")
+
+
+def preload(modules=OUTPUT_MODULES) -> threading.Thread:
+    """Import ``modules`` in a daemon thread, started before the simulation: loading and
+    running its program leaves the interpreter free most of that time (XLA works without the
+    GIL), so the outputs after it find their libraries imported (0.4-0.5 s of a second
+    ``swarm-sim``). An import waits for one under way in the thread (Python's import lock);
+    one that fails there is simply tried again where it is used, and raises there."""
+
+    def imports():
+        for name in modules:
+            try:
+                importlib.import_module(name)
+            except Exception:  # noqa: BLE001, S112 -- raised again, with its traceback, by the
+                continue  # import where the module is used
+
+    t = threading.Thread(target=imports, name="swarm-sim preload", daemon=True)
+    t.start()
+    return t
+
+
 def what_runs(cfg: DictConfig, built, scn) -> str:
     """The first line of ``swarm-sim``: the scene (``scn``, the one scenario that runs), the
     reading and limits, the steps, the programs to compile."""
@@ -85,14 +111,14 @@ def what_runs(cfg: DictConfig, built, scn) -> str:
     dt = float(built.params.sim.dt)
     shapes = np.shape(scn.robot_x)[-1], np.shape(scn.obstacle_x)[-1]
     path = mode(sim, *shapes)
-    # the done line counts every program built: the rollout and, on the lane layout, the two
-    # that pad the batch to whole lane blocks and take the padding off (swarm_jax.rollout);
-    # a large scene runs one variant at a time and pads nothing
-    padding = (", with 2 small ones padding the batch" if layout(*shapes) == "minor_axis"
-               else ", one variant at a time (nothing padded)")
+    # the done line counts every program built: the rollout alone (the lane layout's padding
+    # is done on the host, swarm_jax.rollout.pad_to_lanes); a large scene runs one variant at
+    # a time
+    how = ("the batch padded to whole lane blocks" if layout(*shapes) == "minor_axis"
+           else "one variant at a time")
     programs = ("1 rollout program to compile" if path == "dense" else
                 "1 rollout program to compile on the neighbour lists (one more for each "
-                "overflow rerun)") + padding
+                "overflow rerun)") + f", {how}"
     limits = limits_name(built.params.sim.v_max, built.params.sim.u_max, built.sim.saturation)
     return (f"swarm-sim: {cfg.scenario.name} ({n} robots, {m} obstacle points), "
             f"{built.model.departures()}, limits={limits}; {sim.n_steps} steps of {dt:g} s "
@@ -119,6 +145,8 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
     # sim.metric_every steps; the numbers are the same bits)
     bar = (SimulatedTime(built.sim.n_steps, float(built.params.sim.dt))
            if sys.stderr.isatty() else None)
+    if built.sim.record_every > 0:  # figures and a stored run will follow
+        preload()
     t0 = time.perf_counter()
     try:
         with compile_clock() as clock:

@@ -12,8 +12,20 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import os
 import threading
 from dataclasses import dataclass
+
+
+def cores() -> int:
+    """The CPU cores this process may run on (its affinity mask where the OS has one): how
+    many programs compile at once, and the value of ``${swarm_jax.cores:}`` (the default of
+    ``execution.cpu_devices``)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # no affinity mask on this OS (macOS)
+        return os.cpu_count() or 1
+
 
 #: JAX's events (``jax.monitoring``) for the stages of building a program.
 _COMPILE_EVENTS = ("/jax/core/compile/jaxpr_trace_duration",

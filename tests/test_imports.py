@@ -43,3 +43,18 @@ def test_imported_sees_every_form_of_import():
 def test_tables_and_figures_do_not_import_each_other(module, other):
     found = sorted(n for n in imported(module) if n == other or n.startswith(other + "."))
     assert found == [], f"{module} imports {found}"
+
+
+def test_swarm_sim_imports_neither_pandas_nor_matplotlib_before_it_runs():
+    """``swarm-sim`` (its module, what ``--version`` imports) imports no table library and no
+    figure library: pandas is imported where a table is made, Matplotlib where a figure is
+    drawn (while the run computes: swarm_jax.cli.sim.preload). Each took 0.2-0.4 s of every
+    start."""
+    import subprocess
+    import sys
+
+    code = ("import sys, swarm_jax.cli.sim; "
+            "print(sorted(m for m in ('pandas', 'matplotlib', 'xarray') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]", out

@@ -10,8 +10,8 @@ from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
+from swarm_jax.compiling import cores  # not the sweep package: swarm-sim never imports it
 from swarm_jax.config.schemas import CalibrateAppConfig, SimAppConfig, SweepAppConfig
-from swarm_jax.sweep.building import cores
 
 #: Python package holding the Hydra configs; it ships in the wheel with every YAML file.
 CONFIG_MODULE = "swarm_jax.conf"

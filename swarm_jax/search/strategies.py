@@ -44,9 +44,9 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from swarm_jax.errors import SwarmJaxError, check_seed
 from swarm_jax.search.objectives import OBJECTIVE_NAMES, rank
@@ -58,6 +58,9 @@ from swarm_jax.search.problem import (
     make_population_evaluator,
     make_surrogate_gradient,
 )
+
+if TYPE_CHECKING:  # pandas is imported where a table is made: swarm-sim never needs it
+    import pandas as pd
 from swarm_jax.space import Axis, Space
 
 STRATEGIES: tuple[str, ...] = ("grid", "random", "sobol", "es", "evosax", "optax", "es_grad")
@@ -162,6 +165,8 @@ class History:
     def frame(self) -> pd.DataFrame:
         """One row per evaluated point: ``round``, ``evaluation`` (1-based, feasible points),
         the axes, the objectives, ``feasible``; infeasible rows carry ``evaluation = 0``."""
+        import pandas as pd
+
         frames = []
         count = 0
         for r, x, obj in self.batches:
@@ -184,6 +189,8 @@ class History:
 
     def convergence(self) -> pd.DataFrame:
         """Best objective so far against evaluations spent (one row per batch)."""
+        import pandas as pd
+
         rows, best, count = [], np.inf, 0
         for r, _, obj in self.batches:
             count += int(np.sum(obj["feasible"]))

@@ -10,24 +10,12 @@ in a thread is the program built in the main thread: the same executable, the sa
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable, Hashable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
-from swarm_jax.compiling import compile_clock
-
-
-def cores() -> int:
-    """The CPU cores this process may run on (its affinity mask where the OS has one): how
-    many programs compile at once, and the value of ``${swarm_jax.cores:}`` (the default of
-    ``execution.cpu_devices``)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # no affinity mask on this OS (macOS)
-        return os.cpu_count() or 1
-
+from swarm_jax.compiling import compile_clock, cores
 
 #: Programs compiled at once: one per core this process may use, at most 4. Each compile
 #: holds its own memory: two at once raised the interpretation study's peak resident memory

@@ -10,10 +10,10 @@ import socket
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import jax
 import numpy as np
-import pandas as pd
 
 from swarm_jax.metrics import METRIC_NAMES
 from swarm_jax.params import (
@@ -49,6 +49,9 @@ from swarm_jax.sweep.program import (
 )
 from swarm_jax.sweep.reruns import _rerun_overflows
 from swarm_jax.sweep.study import Execution, Study, StudyError, study_size_problem
+
+if TYPE_CHECKING:  # pandas is imported where a table is made or read: swarm-sim never needs it
+    import pandas as pd
 
 
 def _environment() -> dict:
@@ -88,6 +91,7 @@ def _variant_frame(study: Study, reading: int, points: dict, v: np.ndarray,
                  "scenario.is_trap": np.asarray(sc.batch.is_trap)[s] > 0})
     for k in METRIC_NAMES:
         cols[k] = metrics[k]
+    import pandas as pd
     df = pd.DataFrame(cols)
     # the named limits each variant ran under (limits_name: paper, none or custom; with
     # "+smooth" where the smooth saturation imposed them)

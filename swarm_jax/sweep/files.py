@@ -7,12 +7,16 @@ import hashlib
 import io
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import pandas as pd
 import pyarrow as pa
 
 from swarm_jax.files import write_bytes
 from swarm_jax.sweep.study import StudyError
+
+if TYPE_CHECKING:  # pandas is imported where a table is made or read: swarm-sim never needs it
+    import pandas as pd
+
 
 MANIFEST = "manifest.json"
 RESULTS = "results.parquet"
@@ -35,6 +39,8 @@ def parquet_bytes(df: pd.DataFrame) -> bytes:
 
 def read_parquet_bytes(data: bytes, path: Path) -> pd.DataFrame:
     """A table from Parquet bytes; :class:`StudyError` naming ``path`` if they are no table."""
+    import pandas as pd
+
     try:
         return pd.read_parquet(io.BytesIO(data))
     except (pa.ArrowException, OSError, ValueError) as e:

@@ -7,13 +7,16 @@ import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from swarm_jax.sweep.files import MANIFEST, _damaged, _read, read_parquet_bytes, sha256
 from swarm_jax.sweep.manifest import read_manifest
 from swarm_jax.sweep.study import PartialStudyWarning, StudyError
+
+if TYPE_CHECKING:  # pandas is imported where a table is made or read: swarm-sim never needs it
+    import pandas as pd
 
 
 def chunk_name(reading: int, chunk: int) -> str:
@@ -192,6 +195,7 @@ def collect(out_dir: Path, allow_partial: bool = False) -> pd.DataFrame:
             raise StudyError(f"{out_dir} does not exist")
         raise StudyError(f"{out_dir} has no {MANIFEST}: not a swarm-sweep directory")
     frames, missing = verify_shard(out_dir, manifest)
+    import pandas as pd
     df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
     if missing:
         what = f"{out_dir}: the study is incomplete, " + describe_missing(Layout.of(manifest),

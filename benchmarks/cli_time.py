@@ -9,7 +9,8 @@ first; then ``--version`` and the run alternate ``--rounds`` times, each a new p
 hit both. Prints every round, the median wall times and their ratio, and the parts of the run
 it says itself (``done in``: loading and running its programs; ``wrote ... in``: the stored
 run and the figures). ``--base REV`` times a revision extracted with ``git archive`` in the
-same alternation (with its own cache; the two trees' order alternates from round to round).
+same alternation, its own ``--version`` and run (with its own cache; the two trees' order
+alternates from round to round): a change to the imports moves both.
 """
 
 from __future__ import annotations
@@ -71,27 +72,26 @@ def main(argv=None) -> None:
         for name, env in envs.items():  # fill each cache
             wall, _ = _timed([*sim, f"hydra.run.dir={tmp / 'fill'}", *a.overrides], env)
             print(f"{name}: first run (compiling into a fresh cache) {wall:.2f} s", flush=True)
-        walls = {"--version": [], **{name: [] for name in envs}}
-        last = envs["this tree"]
+        # each tree's own --version (its imports, the floor), then its run
+        walls = {k: [] for name in envs for k in (f"{name} --version", name)}
         for r in range(a.rounds):
-            load = os.getloadavg()[0]
-            w, _ = _timed([*sim, "--version"], last)
-            walls["--version"].append(w)
-            line = [f"round {r + 1} (load {load:.1f}): --version {w:.2f} s"]
+            line = [f"round {r + 1} (load {os.getloadavg()[0]:.1f})"]
             # the trees' order alternates by round (ABBA...): a run's place after
             # another process is then no one tree's
             order = list(envs.items()) if r % 2 == 0 else list(envs.items())[::-1]
             for name, env in order:
+                v, _ = _timed([*sim, "--version"], env)
                 w, out = _timed([*sim, f"hydra.run.dir={tmp / f'run{r}'}", *a.overrides], env)
+                walls[f"{name} --version"].append(v)
                 walls[name].append(w)
-                line.append(f"{name} {w:.2f} s ({_parts(out)})")
+                line.append(f"{name}: --version {v:.2f} s, run {w:.2f} s ({_parts(out)})")
             print("; ".join(line), flush=True)
         med = {k: statistics.median(v) for k, v in walls.items()}
         print("median wall: " + ", ".join(f"{k} {v:.2f} s" for k, v in med.items()))
         for name in envs:
             print(f"{name}: a second identical swarm-sim {med[name]:.2f} s = "
-                  f"{med[name] / med['--version']:.2f}x swarm-sim --version")
-
+                  f"{med[name] / med[f'{name} --version']:.2f}x its swarm-sim --version "
+                  f"({med[f'{name} --version']:.2f} s)")
 
 if __name__ == "__main__":
     main()

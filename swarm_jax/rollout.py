@@ -487,7 +487,9 @@ def pad_to_lanes(params: Params, scn: Scenario, v_pad: int) -> tuple[Params, Sce
     the last), batch-major ``(v_pad, *own)``: what the lane layout's program takes. On the
     host, in NumPy: a copy of values, no compiled program (a small jitted one per shape cost
     every process a trace, a lowering and a cache read). Params cast to the scenario's dtype
-    (NumPy rounds as XLA does)."""
+    (NumPy rounds as XLA does). Inputs committed to one device are padded onto it; others
+    (host data, arrays JAX placed by default, arrays across devices) go to the default
+    device."""
     batch = batch_shape(params, scn)
     v = math.prod(batch)
     scn_nd = scn.robot_x.ndim - 1
@@ -498,8 +500,12 @@ def pad_to_lanes(params: Params, scn: Scenario, v_pad: int) -> tuple[Params, Sce
         return np.concatenate([x, np.repeat(x[-1:], v_pad - v, 0)], 0) if v_pad > v else x
 
     dtype = scn.robot_x.dtype
-    return (jax.tree_util.tree_map(lambda x: flat(np.asarray(x, dtype), 0), params),
-            jax.tree_util.tree_map(lambda x: flat(np.asarray(x), np.ndim(x) - scn_nd), scn))
+    padded = (jax.tree_util.tree_map(lambda x: flat(np.asarray(x, dtype), 0), params),
+              jax.tree_util.tree_map(lambda x: flat(np.asarray(x), np.ndim(x) - scn_nd), scn))
+    # inputs a caller placed on one device (committed there) run there, as before
+    placed = {d for x in jax.tree_util.tree_leaves((params, scn))
+              if isinstance(x, jax.Array) and x.committed for d in x.devices()}
+    return jax.device_put(padded, placed.pop()) if len(placed) == 1 else padded
 
 
 def unpad(out, batch: tuple[int, ...]):
@@ -511,7 +517,9 @@ def unpad(out, batch: tuple[int, ...]):
     def one(x):
         if x.shape[0] == v and len(batch) == 1:
             return x
-        return jax.device_put(np.asarray(x)[:v].reshape(batch + x.shape[1:]))
+        # on the device the program ran on, where its inputs were committed
+        return jax.device_put(np.asarray(x)[:v].reshape(batch + x.shape[1:]),
+                              x.sharding if x.committed else None)
 
     return jax.tree_util.tree_map(one, out)
 

@@ -55,6 +55,13 @@ def test_batched_equals_loop_bit_for_bit_and_vmap_to_tolerance(batch):
         _assert_metrics_identical(single, jax.tree_util.tree_map(lambda x, i=i: x[i], batched))
         # padded before the program: a single run is the batch of 6's program, not a new one
         assert "jit(run)" not in clock.names, clock.names
+    # inputs committed to a device run there (padded on the host, then put there) and their
+    # results stay there: the same bits
+    dev = jax.devices()[-1]
+    placed, _ = simulate(jax.device_put(pi, dev), jax.device_put(S.take(batch, 5), dev),
+                         DEFAULT_MODEL, SHORT)
+    assert placed.final_distance.devices() == {dev} and placed.final_distance.committed
+    _assert_metrics_identical(placed, single)
 
 
 def test_the_horizon_is_data_one_program_with_each_horizons_bits(batch):

@@ -618,6 +618,12 @@ def take(scn: Scenario, i) -> Scenario:
     if any(isinstance(x, jax.core.Tracer) for x in leaves):
         return jax.tree_util.tree_map(lambda x: x[i], scn)
     # concrete: indexed on the host (a copy of values; indexing a JAX array compiles a small
-    # program per shape, which every process traces and reads back again)
+    # program per shape, which every process traces and reads back again), then put where the
+    # batch was committed, if on one device
     idx = np.asarray(i)
-    return jax.tree_util.tree_map(lambda x: on_device(np.asarray(x)[idx]), scn)
+
+    def one(x):
+        where = x.devices() if isinstance(x, jax.Array) and x.committed else set()
+        return jax.device_put(np.asarray(x)[idx], where.pop() if len(where) == 1 else None)
+
+    return jax.tree_util.tree_map(one, scn)

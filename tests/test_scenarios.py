@@ -108,6 +108,8 @@ def test_take_selects_on_the_host_and_compiles_nothing():
                         strict=True):
             assert isinstance(x, jax.Array) and x.dtype == y.dtype
             assert np.array_equal(np.asarray(x), np.asarray(y)[i])
+    dev = jax.devices()[-1]  # a batch committed to a device: its scenarios stay there
+    assert S.take(jax.device_put(batch, dev), 1).robot_x.devices() == {dev}
     inside = jax.jit(lambda b, i: S.take(b, i).robot_x)(batch, 3)
     assert np.array_equal(np.asarray(inside), np.asarray(batch.robot_x)[3])
     with pytest.raises(IndexError):

@@ -594,7 +594,9 @@ def simulate(params: Params, scn: Scenario, model: ModelOptions | None = None,
     the program is compiled with :data:`COMPILER_OPTIONS`; inside a transformation it is a
     plain nested ``jax.jit`` and the outer program's options apply (JAX takes them on the
     outermost jit only): ``swarm_jax.rollout.jit(simulate, static_argnames=...)`` gives a
-    jitted ``simulate`` with this project's options, the same bits as ``simulate``.
+    jitted ``simulate`` with this project's options, the same bits as ``simulate`` (a plain
+    ``jax.jit``, or a bare ``jax.vmap``, compiles with XLA's defaults: on a CPU with AVX-512
+    some last bits differ).
 
     ``batching``: how the batch is laid out (:func:`make_rollout`): ``auto`` (the default)
     decides by the scene's shapes (:func:`layout`): ``minor_axis`` for small scenes such as the

@@ -13,6 +13,7 @@ import swarm_jax as sj
 from swarm_jax import maps as MP
 from swarm_jax import metrics as M
 from swarm_jax import neighbours as N
+from swarm_jax import rollout as R
 from swarm_jax import scenarios as S
 from swarm_jax.controller import Kinematics, control_input
 from swarm_jax.params import (
@@ -209,8 +210,11 @@ def test_rollout_equals_the_dense_path(case, dense_run):
 def test_functional_step_runs_the_rollouts_neighbour_step(case, dense_run):
     """``make_step(sim=...)`` on the neighbour path: 200 functional steps (the lists carried in
     the state and rebuilt as the robots move, among static and moving trees) end where the
-    rollout's scan ends, bit for bit (both run ``swarm.NearStep``), and where the dense step
-    ends within float tolerance."""
+    rollout's scan ends, bit for bit (both run the pair path's ``Lists``) when the steps are
+    compiled as the rollout is: with the project's compiler options, on a batch of whole lane
+    blocks (on a CPU with 512-bit vectors, the batch of 16 as it is, or XLA's default
+    options, rounded some last bits otherwise: 3.8e-6 after 200 steps); and where the dense
+    step ends within float tolerance."""
     scn, p, sim, _, traj = case
     step = sj.make_step(DEFAULT_MODEL, sim=sim)
 
@@ -218,7 +222,8 @@ def test_functional_step_runs_the_rollouts_neighbour_step(case, dense_run):
         s = sj.init(scn, p, sim)
         return jax.lax.scan(lambda s, _: (step(s, p, scn), None), s, None, sim.n_steps)[0]
 
-    end = jax.jit(run)(p, scn)
+    end = R.jit(run)(*R.pad_to_lanes(p, scn, R.LANES))  # 64 variants, the last repeated
+    end = end._replace(p=end.p[:COUNT], v=end.v[:COUNT])
     assert not np.asarray(end.near.overflow).any()
     assert (np.asarray(end.near.lists.built_t) > 0).all()  # every variant rebuilt its lists
     assert int(end.i) == sim.n_steps

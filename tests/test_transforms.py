@@ -36,21 +36,41 @@ def _identical(a, b):
         assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f")
 
 
+def _close(a, b):
+    """The same numbers to float32 rounding: the same booleans and counts, floats within a few
+    units in the last place of the positions' scale."""
+    la, lb = jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)
+    assert len(la) == len(lb)
+    for x, y in zip(la, lb, strict=True):
+        x, y = np.asarray(x), np.asarray(y)
+        if x.dtype.kind == "f":
+            np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-4)
+        else:
+            assert np.array_equal(x, y)
+
+
 def test_jit_of_simulate_gives_simulates_bits(scn, ref):
     # the project's jit carries the same compiler options as simulate's own program
     _identical(sj_jit(functools.partial(sj.simulate, sim=SIM))(sj.Params(), scn), ref)
-    # a plain jax.jit compiles without them (other vector widths could round otherwise; on
-    # this one-swarm program they did not: same bits, checked as such)
-    _identical(jax.jit(functools.partial(sj.simulate, sim=SIM))(sj.Params(), scn), ref)
+    # a plain jax.jit compiles with XLA's defaults: on a CPU with 512-bit vectors (the project
+    # prefers them, XLA 256) other vector code rounds some last bits otherwise (measured on an
+    # AMD EPYC with AVX-512; the same bits on one without it): the same numbers, to rounding
+    _close(jax.jit(functools.partial(sj.simulate, sim=SIM))(sj.Params(), scn), ref)
 
 
 def test_vmap_of_simulate_equals_the_batched_call(scn):
     c1 = jnp.array([0.5, 0.7, 0.9])
-    mapped = jax.vmap(
-        lambda c: sj.simulate(replace_flat(sj.Params(), **{"gains.c1": c}), scn, sim=SIM))(c1)
+
+    def one(c):
+        return sj.simulate(replace_flat(sj.Params(), **{"gains.c1": c}), scn, sim=SIM)
+
     batched = sj.simulate(replace_flat(sj.Params(), **{"gains.c1": c1}), scn, sim=SIM)
+    # under the project's jit (its compiler options): the batched call's bits
+    mapped = sj_jit(jax.vmap(one))(c1)
     _identical(mapped, batched)
     assert mapped[0].final_distance.shape == (3,)
+    # a bare vmap compiles simulate's program as a nested jax.jit, with XLA's defaults
+    _close(jax.vmap(one)(c1), batched)
 
 
 def test_grad_of_simulate_matches_finite_differences(scn):

@@ -7,13 +7,15 @@ and compiler options (the persistent compilation cache off, so every program is 
 
 ``--sizes N:M`` are clutter scenes of N robots among M obstacles (``paper`` the paper's
 U-trap), two variants, ``--steps`` steps (default 200, metrics every 10), the dense path.
-Tracing, lowering and compiling are timed apart; the load average is printed with each row.
+Tracing, lowering and compiling are timed apart; each row gives the compiled program's kernels
+(fused computations) and the load average.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import time
 
 OPTIONS = {
@@ -62,10 +64,17 @@ def time_compile(size: str, batching: str, options: str, steps: int) -> dict:
     t1 = time.perf_counter()
     lowered = traced.lower()
     t2 = time.perf_counter()
-    lowered.compile()
+    compiled = lowered.compile()
     t3 = time.perf_counter()
     return {"scene": size, "batching": b, "options": options, "trace_s": t1 - t0,
-            "lower_s": t2 - t1, "compile_s": t3 - t2, "load": os.getloadavg()[0]}
+            "lower_s": t2 - t1, "compile_s": t3 - t2, "kernels": kernels(compiled.as_text()),
+            "load": os.getloadavg()[0]}
+
+
+def kernels(hlo: str) -> int:
+    """The fused computations of a compiled program's text: each is one loop (kernel) that
+    XLA:CPU emits and compiles."""
+    return len(re.findall(r"^%?fused\S* ", hlo, re.M))
 
 
 def main(argv=None) -> list[dict]:
@@ -89,7 +98,8 @@ def main(argv=None) -> list[dict]:
                 rows.append(r)
                 print(f"{r['scene']:>7} {r['batching']:>11} options={r['options']:<7} "
                       f"trace {r['trace_s']:5.2f} s  lower {r['lower_s']:5.2f} s  "
-                      f"compile {r['compile_s']:6.2f} s  (load {r['load']:.1f})", flush=True)
+                      f"compile {r['compile_s']:6.2f} s  {r['kernels']:4d} kernels  "
+                      f"(load {r['load']:.1f})", flush=True)
     return rows
 
 

@@ -86,6 +86,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 
 from swarm_jax import fields as F
@@ -268,15 +269,19 @@ def sample_step(prev: Kinematics, k: Kinematics, w: World) -> StepSample:
     :func:`accumulate` reads it: a value computed in the same step would be re-derived by
     XLA:CPU inside every accumulator that uses it (the collision count, the minima, ...).
     """
-    n = k.p.shape[0]
-    r2 = _r2
-
-    robots = (jnp.arange(n), k.px, k.py, w.rmask)
+    # The masks are selects of their own, applied one after the other, and the robot indices
+    # host constants (i < j decided while tracing), not one select on ``i < j & mi & mj``:
+    # the masks do not change inside the scan, and XLA's loop-invariant code motion hoisted
+    # each pair's combined mask out of the loop as a kernel of its own. The same bits in
+    # fewer kernels (158 against 217 in the paper's scene, 283 against 544 at 9 robots among
+    # 48 obstacles, 213 against 1 045 at 16 among 24) and a faster compile
+    # (``python -m benchmarks.compile_time``).
+    robots = (np.arange(k.p.shape[0]), k.px, k.py, w.rmask)
     return StepSample(
         pair_r2=fold_pairs(lambda i, xi, yi, mi, j, xj, yj, mj:
-                           r2((i < j) & mi & mj, xi - xj, yi - yj), robots, robots,
+                           _r2_masked((i < j, mi, mj), xi - xj, yi - yj), robots, robots,
                            jnp.minimum),
-        obst_r2=fold_pairs(lambda xi, yi, mi, ox, oy, om: r2(mi & om, xi - ox, yi - oy),
+        obst_r2=fold_pairs(lambda xi, yi, mi, ox, oy, om: _r2_masked((mi, om), xi - ox, yi - oy),
                            robots[1:], (w.ox, w.oy, w.omask), jnp.minimum),
         **_robot_sample(prev, k, w),
     )
@@ -284,6 +289,14 @@ def sample_step(prev: Kinematics, k: Kinematics, w: World) -> StepSample:
 
 def _r2(active, dx, dy):
     return jnp.where(active, dx * dx + dy * dy, jnp.inf)
+
+
+def _r2_masked(masks, dx, dy):
+    """``_r2(m_0 & m_1 & ..., dx, dy)`` as one select per mask (the same values)."""
+    out = dx * dx + dy * dy
+    for m in reversed(masks):
+        out = jnp.where(m, out, jnp.inf)
+    return out
 
 
 def _robot_sample(prev: Kinematics, k: Kinematics, w: World) -> dict:

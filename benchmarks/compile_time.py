@@ -8,7 +8,7 @@ and compiler options (the persistent compilation cache off, so every program is 
 ``--sizes N:M`` are clutter scenes of N robots among M obstacles (``paper`` the paper's
 U-trap), two variants, ``--steps`` steps (default 200, metrics every 10), the dense path.
 Tracing, lowering and compiling are timed apart; each row gives the compiled program's kernels
-(fused computations) and the load average.
+(fused computations), how many of them run outside its loops, and the load average.
 """
 
 from __future__ import annotations
@@ -67,14 +67,18 @@ def time_compile(size: str, batching: str, options: str, steps: int) -> dict:
     compiled = lowered.compile()
     t3 = time.perf_counter()
     return {"scene": size, "batching": b, "options": options, "trace_s": t1 - t0,
-            "lower_s": t2 - t1, "compile_s": t3 - t2, "kernels": kernels(compiled.as_text()),
+            "lower_s": t2 - t1, "compile_s": t3 - t2, **kernels(compiled.as_text()),
             "load": os.getloadavg()[0]}
 
 
-def kernels(hlo: str) -> int:
-    """The fused computations of a compiled program's text: each is one loop (kernel) that
-    XLA:CPU emits and compiles."""
-    return len(re.findall(r"^%?fused\S* ", hlo, re.M))
+def kernels(hlo: str) -> dict:
+    """The fused computations of a compiled program's text (each is one loop, a kernel that
+    XLA:CPU emits and compiles), and how many of them the entry computation calls, outside
+    every loop: mostly arithmetic on the parameters that XLA's loop-invariant code motion
+    hoisted out of the scan, a small kernel each."""
+    entry = re.search(r"^ENTRY .*?^}", hlo, re.M | re.S)
+    outside = len(re.findall(r"= \S+ fusion\(", entry.group(0))) if entry else 0
+    return {"kernels": len(re.findall(r"^%?fused\S* ", hlo, re.M)), "outside": outside}
 
 
 def main(argv=None) -> list[dict]:
@@ -98,7 +102,8 @@ def main(argv=None) -> list[dict]:
                 rows.append(r)
                 print(f"{r['scene']:>7} {r['batching']:>11} options={r['options']:<7} "
                       f"trace {r['trace_s']:5.2f} s  lower {r['lower_s']:5.2f} s  "
-                      f"compile {r['compile_s']:6.2f} s  {r['kernels']:4d} kernels  "
+                      f"compile {r['compile_s']:6.2f} s  {r['kernels']:4d} kernels "
+                      f"({r['outside']} outside the loops)  "
                       f"(load {r['load']:.1f})", flush=True)
     return rows
 

@@ -32,6 +32,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 
 from swarm_jax import fields as F
@@ -106,7 +107,9 @@ def every_obstacle(w: World) -> Slots:
 def every_robot(k: Kinematics, w: World) -> Slots:
     """The dense source of the link term: every robot (index ``j``, ``px, py, vx, vy`` and
     mask, each ``(n, *B)``; ``j`` is ``(n,)``), folded in index order."""
-    return Slots((jnp.arange(k.p.shape[0]), k.px, k.py, k.vx, k.vy, w.rmask), every=True)
+    # the indices host constants, so that ``i != j`` is decided while tracing: as a traced
+    # compare it did not change inside the scan and XLA hoisted it out, a kernel per robot
+    return Slots((np.arange(k.p.shape[0]), k.px, k.py, k.vx, k.vy, w.rmask), every=True)
 
 
 def target_term(k: Kinematics, w: World, g: Gains):
@@ -249,7 +252,7 @@ def link_term(k: Kinematics, w: World, g: Gains, kd, slots: Slots | None = None)
     ``j``, ``px, py, vx, vy`` and mask of robot ``j``, each ``(K, n, *B)``); ``None``: every
     robot (:func:`every_robot`)."""
     n = k.p.shape[0]
-    me = jnp.arange(n).reshape((n,) + (1,) * (k.p.ndim - 1))
+    me = np.arange(n).reshape((n,) + (1,) * (k.p.ndim - 1))  # host constants (every_robot)
 
     def link(j, pxj, pyj, vxj, vyj, mj):
         d, inv, nx, ny = F.unit(k.px - pxj, k.py - pyj)

@@ -103,7 +103,10 @@ def rotation_direction(nx: Array, ny: Array, c_or: Array) -> tuple[Array, Array]
     degrees, clockwise for ``c_or = +1`` (eq. 17), counter-clockwise for ``c_or = -1``. A robot
     due east of an obstacle is pushed south when ``c_or = 1``.
     """
-    return c_or * ny, -c_or * nx
+    # -(c_or nx), not (-c_or) nx: the same number (negation is exact), but c_or does not
+    # change inside the scan, and XLA hoisted each obstacle's -c_or out of it as a kernel of
+    # its own (one per obstacle)
+    return c_or * ny, -(c_or * nx)
 
 
 def rotational_gain(dot: Array, norm: Array, g: Gains) -> Array:

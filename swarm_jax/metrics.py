@@ -273,9 +273,9 @@ def sample_step(prev: Kinematics, k: Kinematics, w: World) -> StepSample:
     # host constants (i < j decided while tracing), not one select on ``i < j & mi & mj``:
     # the masks do not change inside the scan, and XLA's loop-invariant code motion hoisted
     # each pair's combined mask out of the loop as a kernel of its own. The same bits in
-    # fewer kernels (158 against 217 in the paper's scene, 283 against 544 at 9 robots among
-    # 48 obstacles, 213 against 1 045 at 16 among 24) and a faster compile
-    # (``python -m benchmarks.compile_time``).
+    # fewer kernels (when this was changed: 158 against 217 in the paper's scene, 283 against
+    # 544 at 9 robots among 48 obstacles, 213 against 1 045 at 16 among 24) and a faster
+    # compile (``python -m benchmarks.compile_time``).
     robots = (np.arange(k.p.shape[0]), k.px, k.py, w.rmask)
     return StepSample(
         pair_r2=fold_pairs(lambda i, xi, yi, mi, j, xj, yj, mj:

@@ -45,22 +45,31 @@ def scene(size: str):
                                        cluster_size=80.0), seed=3, count=2)
 
 
-def time_compile(size: str, batching: str, options: str, steps: int) -> dict:
-    """Trace, lower and compile ``simulate``'s rollout program once: seconds of each."""
+def rollout_program(size: str, batching: str, steps: int) -> tuple:
+    """``(fn, args, batching)``: ``simulate``'s jitted rollout and the arguments it takes for
+    the scene ``size`` (the batch padded as ``simulate`` pads it, the horizon as data), with
+    the layout ``batching`` resolved."""
     import swarm_jax as sj
     from swarm_jax import rollout as R
 
-    R.COMPILER_OPTIONS["cpu"] = dict(_PROJECT if OPTIONS[options] is None else OPTIONS[options])
-    R._simulate_fn.cache_clear()
     scn, p = scene(size), sj.Params()
     sim = sj.SimOptions(n_steps=steps, metric_every=10, neighbours="dense")
     b = R.resolve_batching(batching, scn.n_robots, scn.n_obstacles)
     p, scn = (R.pad_to_lanes(p, scn, R.LANES) if b == "minor_axis"
               else (sj.params.as_arrays(p, scn.robot_x.dtype), scn))
-    fn = R._simulate_fn(True)
+    args = (p, scn, None, sim.horizon(), sj.DEFAULT_MODEL, sim.program(), b, R.PAPER)
+    return R._simulate_fn(True), args, b
+
+
+def time_compile(size: str, batching: str, options: str, steps: int) -> dict:
+    """Trace, lower and compile ``simulate``'s rollout program once: seconds of each."""
+    from swarm_jax import rollout as R
+
+    R.COMPILER_OPTIONS["cpu"] = dict(_PROJECT if OPTIONS[options] is None else OPTIONS[options])
+    R._simulate_fn.cache_clear()
+    fn, args, b = rollout_program(size, batching, steps)
     t0 = time.perf_counter()
-    # as simulate calls it: the horizon as data
-    traced = fn.trace(p, scn, None, sim.horizon(), sj.DEFAULT_MODEL, sim.program(), b, R.PAPER)
+    traced = fn.trace(*args)
     t1 = time.perf_counter()
     lowered = traced.lower()
     t2 = time.perf_counter()
@@ -71,13 +80,25 @@ def time_compile(size: str, batching: str, options: str, steps: int) -> dict:
             "load": os.getloadavg()[0]}
 
 
+def entry_calls(hlo: str) -> list[tuple[str, str, str]]:
+    """``(name, "fusion" or "copy", JAX op name)`` of every kernel the entry computation of a
+    compiled program's text calls, outside every loop: the set-up before the scan, the
+    finalisation after it, and what XLA's loop-invariant code motion hoisted out of it."""
+    entry = re.search(r"^ENTRY .*?^}", hlo, re.M | re.S)
+    out = []
+    for line in (entry.group(0) if entry else "").splitlines():
+        m = re.match(r"\s*%(\S+) = \S+ (fusion|copy)\(", line)
+        if m:
+            op = re.search(r'op_name="[^"]*?/([^"]*)"', line)
+            out.append((m.group(1), m.group(2), op.group(1) if op else ""))
+    return out
+
+
 def kernels(hlo: str) -> dict:
     """The fused computations of a compiled program's text (each is one loop, a kernel that
-    XLA:CPU emits and compiles), and how many of them the entry computation calls, outside
-    every loop: mostly arithmetic on the parameters that XLA's loop-invariant code motion
-    hoisted out of the scan, a small kernel each."""
-    entry = re.search(r"^ENTRY .*?^}", hlo, re.M | re.S)
-    outside = len(re.findall(r"= \S+ fusion\(", entry.group(0))) if entry else 0
+    XLA:CPU emits and compiles), and how many of them run outside every loop
+    (:func:`entry_calls`)."""
+    outside = sum(kind == "fusion" for _, kind, _ in entry_calls(hlo))
     return {"kernels": len(re.findall(r"^%?fused\S* ", hlo, re.M)), "outside": outside}
 
 

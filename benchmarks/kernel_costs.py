@@ -22,25 +22,16 @@ import re
 import subprocess
 import sys
 
+from benchmarks.compile_time import entry_calls
+
 CHILD = """
-import json, sys
-from benchmarks import compile_time as C
+import sys
 import jax
+from benchmarks import compile_time as C
 jax.config.update("jax_enable_compilation_cache", False)
-C._PROJECT.update(C._project_options())
-size, batching, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
-import swarm_jax as sj
-from swarm_jax import rollout as R
-scn, p = C.scene(size), sj.Params()
-sim = sj.SimOptions(n_steps=steps, metric_every=10, neighbours="dense")
-b = R.resolve_batching(batching, scn.n_robots, scn.n_obstacles)
-p, scn = (R.pad_to_lanes(p, scn, R.LANES) if b == "minor_axis"
-          else (sj.params.as_arrays(p, scn.robot_x.dtype), scn))
-fn = R._simulate_fn(True)
-hlo = fn.lower(p, scn, None, sim.horizon(), sj.DEFAULT_MODEL, sim.program(), b,
-               R.PAPER).compile().as_text()
+fn, args, _ = C.rollout_program(sys.argv[1], sys.argv[2], int(sys.argv[3]))
 print("HLO_TEXT_FOLLOWS")
-print(hlo)
+print(fn.lower(*args).compile().as_text())
 """
 
 _UNIT = {"us": 1e-3, "ms": 1.0, "s": 1e3}
@@ -51,17 +42,10 @@ def _ms(value: str, unit: str) -> float:
 
 
 def where_kernels_run(hlo: str) -> dict[str, str]:
-    """Kernel name -> ``hoisted`` or ``set-up and finalisation``, for the kernels the entry
-    computation calls (the others run in the loops)."""
-    entry = re.search(r"^ENTRY .*?^}", hlo, re.M | re.S)
-    out = {}
-    for line in (entry.group(0) if entry else "").splitlines():
-        m = re.match(r"\s*%(\S+) = \S+ (?:fusion|copy)\(", line)
-        if m:
-            op = re.search(r'op_name="[^"]*?/([^"]*)"', line)
-            out[m.group(1)] = ("hoisted" if op and "while/body" in op.group(1)
-                               else "set-up and finalisation")
-    return out
+    """Kernel name -> ``hoisted`` (traced inside the scan) or ``set-up and finalisation``, for
+    the kernels the entry computation calls (the others run in the loops)."""
+    return {name: "hoisted" if "while/body" in op else "set-up and finalisation"
+            for name, _, op in entry_calls(hlo)}
 
 
 def main(argv=None) -> dict:

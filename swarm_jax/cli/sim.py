@@ -84,9 +84,9 @@ OUTPUT_MODULES = ("xarray", "scipy.io", "swarm_jax.plots")
 def preload(modules=OUTPUT_MODULES) -> threading.Thread:
     """Import ``modules`` in a daemon thread, started before the simulation: loading and
     running its program leaves the interpreter free most of that time (XLA works without the
-    GIL), so the outputs after it find their libraries imported (0.4-0.5 s of a second
-    ``swarm-sim``). An import waits for one under way in the thread (Python's import lock);
-    one that fails there is simply tried again where it is used, and raises there."""
+    GIL), so the outputs after it find their libraries imported. An import waits for one
+    under way in the thread (Python's import lock); one that fails there is simply tried
+    again where it is used, and raises there."""
 
     def imports():
         for name in modules:

@@ -58,10 +58,10 @@ from swarm_jax.search.problem import (
     make_population_evaluator,
     make_surrogate_gradient,
 )
+from swarm_jax.space import Axis, Space
 
 if TYPE_CHECKING:  # pandas is imported where a table is made: swarm-sim never needs it
     import pandas as pd
-from swarm_jax.space import Axis, Space
 
 STRATEGIES: tuple[str, ...] = ("grid", "random", "sobol", "es", "evosax", "optax", "es_grad")
 OPTIMIZERS: tuple[str, ...] = ("adam", "sgd", "adabelief", "rmsprop")

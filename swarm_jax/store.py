@@ -2,6 +2,7 @@
 
     ds = store.trajectory_dataset(scn, traj, metrics=m, params=p, model=model, config=yaml)
     store.write(ds, run_dir / "trajectory.nc")
+    store.write_run(run_dir / "trajectory.nc", scn, traj, metrics=m, ...)  # the same bytes
     ds = store.read(run_dir / "trajectory.nc")
     scn, traj = store.scenario_of(ds), store.trajectory_of(ds)     # what the figures take
 
@@ -22,7 +23,8 @@ Layout of the Dataset (one run, no batch axis):
   ``swarm_jax_version``, ``title``, ``record_every``, ``source``.
 
 NetCDF goes through SciPy (NetCDF3, 64-bit offsets): no extra dependency; floats are stored in
-their own width, so a written and read trajectory has the same bits.
+their own width, so a written and read trajectory has the same bits. :func:`write_run` writes
+a run without building the Dataset (without importing xarray), the bytes xarray writes.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import json
 import math
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -87,18 +90,29 @@ def from_json_value(v):
     return v
 
 
-def trajectory_dataset(scn: Scenario, traj: Trajectory, *, metrics=None, params=None,
-                       model=None, config: str = "", title: str = "", record_every: int = 0,
-                       source: str = ""):
-    """The run as a Dataset (layout in the module docstring).
+class RunLayout(NamedTuple):
+    """A stored run in NumPy (:func:`run_layout`): ``data`` and ``coords`` ``{name: (dims,
+    array)}`` in the order they are written, ``units`` ``{variable: unit}``, ``attrs`` the
+    file's attributes."""
+
+    data: dict
+    coords: dict
+    units: dict
+    attrs: dict
+
+
+def run_layout(scn: Scenario, traj: Trajectory, *, metrics=None, params=None, model=None,
+               config: str = "", title: str = "", record_every: int = 0, source: str = "",
+               attrs: dict | None = None) -> RunLayout:
+    """The run's variables and attributes in NumPy (layout in the module docstring): what
+    :func:`trajectory_dataset` makes a Dataset of and :func:`write_run` writes.
 
     ``scn``: one scenario (leaves ``(n,)``, ``(m,)``, ``()``); ``traj``: its trajectory
     (``t (T,)``, ``px .. vy (T, n)``); ``metrics``: :class:`~swarm_jax.metrics.Metrics` or a
     dict of scalars; ``params``: :class:`~swarm_jax.params.Params` or a flat dict;
-    ``model``: :class:`~swarm_jax.params.ModelOptions`; ``config``: the resolved config (YAML).
+    ``model``: :class:`~swarm_jax.params.ModelOptions`; ``config``: the resolved config (YAML);
+    ``attrs``: more attributes, after these.
     """
-    import xarray as xr
-
     from swarm_jax.params import flat_params
 
     t = np.asarray(traj.t)
@@ -119,29 +133,76 @@ def trajectory_dataset(scn: Scenario, traj: Trajectory, *, metrics=None, params=
     data["target_y"] = (("time",), np.asarray(scn.target_y) + np.asarray(scn.target_vy) * tt)
     import swarm_jax
 
-    attrs = {"title": title, "config": config, "record_every": int(record_every),
-             "source": source, "swarm_jax_version": swarm_jax.__version__}
+    top = {"title": title, "config": config, "record_every": int(record_every),
+           "source": source, "swarm_jax_version": swarm_jax.__version__}
     if model is not None:
-        attrs["model"] = json.dumps(dataclasses.asdict(model))
-        attrs["reading"] = model.describe()
-        attrs["departures"] = model.departures()
+        top["model"] = json.dumps(dataclasses.asdict(model))
+        top["reading"] = model.describe()
+        top["departures"] = model.departures()
     if params is not None:
         flat = params if isinstance(params, dict) else flat_params(params)
-        attrs["params"] = json.dumps({k: json_value(v) for k, v in flat.items()})
+        top["params"] = json.dumps({k: json_value(v) for k, v in flat.items()})
     if metrics is not None:
         m = metrics if isinstance(metrics, dict) else vars(metrics)
-        attrs["metrics"] = json.dumps({k: json_value(v) for k, v in m.items()})
+        top["metrics"] = json.dumps({k: json_value(v) for k, v in m.items()})
+    top.update(attrs or {})
     # int32 labels: NetCDF3 has no 64-bit integers, and the round trip keeps the dtype
-    coords = {"time": ("time", t), "robot": np.arange(scn.n_robots, dtype=np.int32),
-              "obstacle": np.arange(scn.n_obstacles, dtype=np.int32)}
-    ds = xr.Dataset(data, coords=coords, attrs=attrs)
-    ds["time"].attrs["units"] = "s"  # "s", not "seconds": xarray would decode a timedelta
-    for v in ("x", "y", "start_x", "start_y", "obstacle_x", "obstacle_y", "target_x",
-              "target_y"):
-        ds[v].attrs["units"] = "length unit"
-    for v in ("vx", "vy"):
-        ds[v].attrs["units"] = "length unit / s"
+    coords = {"time": (("time",), t),
+              "robot": (("robot",), np.arange(scn.n_robots, dtype=np.int32)),
+              "obstacle": (("obstacle",), np.arange(scn.n_obstacles, dtype=np.int32))}
+    units = {"time": "s"}  # "s", not "seconds": xarray would decode a timedelta
+    units.update(dict.fromkeys(("x", "y", "start_x", "start_y", "obstacle_x", "obstacle_y",
+                                "target_x", "target_y"), "length unit"))
+    units.update(dict.fromkeys(("vx", "vy"), "length unit / s"))
+    return RunLayout(data, coords, units, top)
+
+
+def trajectory_dataset(scn: Scenario, traj: Trajectory, **kwargs):
+    """The run as an ``xarray.Dataset`` (layout in the module docstring; the arguments are
+    :func:`run_layout`'s)."""
+    import xarray as xr
+
+    lay = run_layout(scn, traj, **kwargs)
+    ds = xr.Dataset(lay.data, coords=lay.coords, attrs=lay.attrs)
+    for v, unit in lay.units.items():
+        ds[v].attrs["units"] = unit
     return ds
+
+
+def write_run(path, scn: Scenario, traj: Trajectory, **kwargs) -> Path:
+    """The run written to ``path`` (arguments: :func:`run_layout`'s) as :func:`write` writes
+    its :func:`trajectory_dataset`, the same bytes (tested), with SciPy's NetCDF writer alone:
+    a command that stores a run need not import xarray (and pandas under it), which took
+    longer than the rest of writing it."""
+    lay = run_layout(scn, traj, **kwargs)
+    return _sealed(path, lambda tmp: _write_netcdf3(tmp, lay))
+
+
+def _write_netcdf3(path: Path, lay: RunLayout) -> None:
+    """``lay`` as xarray encodes a Dataset for SciPy's NetCDF3 writer (64-bit offsets): the
+    data variables in their order, then the coordinates; floats with a NaN ``_FillValue``
+    after their units, booleans as int8 with a ``dtype`` attribute."""
+    from scipy.io import netcdf_file
+
+    with netcdf_file(path, mode="w", version=2) as f:
+        variables = {**lay.data, **lay.coords}
+        for dims, a in variables.values():  # in the order they first appear, as xarray does
+            for d, size in zip(dims, np.shape(a), strict=True):
+                if d not in f.dimensions:
+                    f.createDimension(d, size)
+        for name, (dims, a) in variables.items():
+            a = np.asarray(a)
+            attrs = {"units": lay.units[name]} if name in lay.units else {}
+            if a.dtype == bool:
+                a, attrs = a.astype(np.int8), {**attrs, "dtype": "bool"}
+            elif a.dtype.kind == "f":
+                attrs["_FillValue"] = a.dtype.type(np.nan)
+            var = f.createVariable(name, a.dtype, dims)
+            for k, v in attrs.items():
+                setattr(var, k, v)
+            var[...] = a
+        for k, v in lay.attrs.items():
+            setattr(f, k, v)
 
 
 def checksum_path(path) -> Path:
@@ -155,13 +216,19 @@ def write(ds, path) -> Path:
     """Write ``ds`` to ``path`` as NetCDF, atomically (a temporary file, then a rename), and
     its SHA-256 beside it (:func:`checksum_path`), which :func:`read` verifies: a truncated or
     bit-flipped run is refused, as a study's chunks are."""
+    return _sealed(path, lambda tmp: ds.to_netcdf(tmp, engine=ENGINE))
+
+
+def _sealed(path, write_to) -> Path:
+    """``write_to(tmp)`` into a temporary file beside ``path``, then its bytes to ``path``
+    with their checksum (:func:`swarm_jax.files.write_sealed`)."""
     from swarm_jax.files import write_sealed
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
-        ds.to_netcdf(tmp, engine=ENGINE)
+        write_to(tmp)
         data = tmp.read_bytes()
     except OSError as e:  # a full disk or a read-only directory: named, nothing left
         raise OSError(e.errno, e.strerror or str(e), str(path)) from None

@@ -81,3 +81,48 @@ def test_one_run_only():
     batched = Trajectory(*(np.stack([np.asarray(x)] * 2) for x in vars(traj).values()))
     with pytest.raises(ValueError, match="one run"):
         store.trajectory_dataset(scn, batched)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("n_obstacles", [2, 3])  # 3: as many obstacles as robots
+def test_write_run_writes_the_bytes_of_the_dataset(tmp_path, dtype, n_obstacles):
+    """``write_run`` (SciPy's writer alone, what swarm-sim and swarm-replay use) writes the
+    bytes ``write`` writes for the run's ``trajectory_dataset``: the same variables in the
+    same order, the same encoding (NaN fill values, booleans as int8), the same attributes,
+    extra ones included."""
+    scn, traj = _run(dtype)
+    if n_obstacles == 3:
+        scn = from_points([(0, 0), (5, 1), (2, 7)], [(30, 40), (50, 60), (70, 10)], (90, 80))
+        scn = type(scn)(**{k: np.asarray(v).astype(dtype) if np.asarray(v).dtype.kind == "f"
+                           else np.asarray(v) for k, v in vars(scn).items()})
+    kw = dict(metrics={"reached": True, "collisions": np.int32(2),
+                       "formed_time": np.float32(np.nan), "max_speed": np.float32(np.inf)},
+              params=Params(), model=DEFAULT_MODEL, config="sim:\n  dt: 0.05\n",
+              title="a run", record_every=20, source="test",
+              attrs={"study": "s", "variant": 3, "matches_sweep": 1})
+    a = store.write(store.trajectory_dataset(scn, traj, **kw), tmp_path / "a" / "t.nc")
+    b = store.write_run(tmp_path / "b" / "t.nc", scn, traj, **kw)
+    assert a.read_bytes() == b.read_bytes()
+    back = store.read(b)  # its checksum beside it
+    assert back.attrs["study"] == "s" and back.attrs["variant"] == 3
+    assert np.array_equal(back["x"].values, np.asarray(traj.px), equal_nan=True)
+
+
+
+def test_write_run_does_not_import_xarray(tmp_path):
+    """Storing a run (swarm-sim's outputs) imports neither xarray nor pandas: together they
+    took longer than the rest of writing the run."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np; from swarm_jax import store; "
+            "from swarm_jax.rollout import Trajectory; from swarm_jax.scenarios import "
+            "from_points; scn = from_points([(0, 0), (5, 1)], [(30, 40)], (90, 80)); "
+            "z = np.zeros((3, 2), np.float32); "
+            "traj = Trajectory(t=np.arange(3, dtype=np.float32), px=z, py=z, vx=z, vy=z); "
+            f"store.write_run({str(tmp_path / 't.nc')!r}, scn, traj); "
+            "print(sorted(m for m in ('xarray', 'pandas') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]", out
+    assert (tmp_path / "t.nc").is_file()

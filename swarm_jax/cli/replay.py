@@ -355,16 +355,15 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
             axes = ", ".join(f"{leaf(a)}={row[a]:g}" for a in swept)
             title = (f"{study.name} variant {k} ({rd.name}), {row['scenario.name']}"
                      f"[{int(row['scenario.index'])}]" + (f", {axes}" if axes else ""))
-            ds = store.trajectory_dataset(
-                scn, tj, metrics=m, params=params, model=rd.model,
+            paths = [store.write_run(
+                vdir / store.TRAJECTORY, scn, tj, metrics=m, params=params, model=rd.model,
                 config=_swarm_sim_config(manifest, row, rd.name, rd.model, rec, snapshots),
                 title=title, record_every=rec,
                 source=f"swarm-replay of study {study.name} ({study.study_id}), reading "
-                       f"{rd.name}, variant {k}")
-            ds.attrs.update({"study": study.name, "study_id": study.study_id,
-                             "study_dir": str(directory), "variant": k,
-                             "matches_sweep": int(not differs)})
-            paths = [store.write(ds, vdir / store.TRAJECTORY)]
+                       f"{rd.name}, variant {k}",
+                attrs={"study": study.name, "study_id": study.study_id,
+                       "study_dir": str(directory), "variant": k,
+                       "matches_sweep": int(not differs)})]
             say(f"variant {k} ({rd.name}): " + (
                 "metrics equal the sweep's row bit for bit" if not differs else
                 f"METRICS DIFFER from the sweep's row: {', '.join(differs)}"))

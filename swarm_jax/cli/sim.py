@@ -76,9 +76,9 @@ def write_figures(out_dir: Path, scn, traj, params, metrics: dict, title: str,
     return paths
 
 
-#: What the outputs of a recorded run import (the stored run's xarray and SciPy NetCDF
-#: writer, the figures' Matplotlib): imported while the run computes, see :func:`preload`.
-OUTPUT_MODULES = ("xarray", "scipy.io", "swarm_jax.plots")
+#: What the outputs of a recorded run import (the stored run's SciPy NetCDF writer, the
+#: figures' Matplotlib): imported while the run computes, see :func:`preload`.
+OUTPUT_MODULES = ("scipy.io", "swarm_jax.plots")
 
 
 def preload(modules=OUTPUT_MODULES) -> threading.Thread:
@@ -191,11 +191,10 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
         t0 = time.perf_counter()
         traj = jax.tree_util.tree_map(np.asarray, traj)
         scn = jax.tree_util.tree_map(np.asarray, scn)
-        ds = store.trajectory_dataset(
-            scn, traj, metrics=metrics, params=built.params, model=built.model,
-            config=OmegaConf.to_yaml(cfg, resolve=True), title=title,
-            record_every=built.sim.record_every, source="swarm-sim")
-        store.write(ds, out_dir / store.TRAJECTORY)
+        store.write_run(out_dir / store.TRAJECTORY, scn, traj, metrics=metrics,
+                        params=built.params, model=built.model,
+                        config=OmegaConf.to_yaml(cfg, resolve=True), title=title,
+                        record_every=built.sim.record_every, source="swarm-sim")
         mfloat = {k: float(np.asarray(v)) for k, v in vars(metrics).items()}
         log.info("drawing the figures%s ...", " and the animation" if cfg.animate else "")
         paths = write_figures(out_dir, scn, traj, built.params, mfloat, title,

@@ -28,18 +28,27 @@ def fold(term: Callable[..., jax.Array], others: tuple[jax.Array, ...],
     (or another associative ``combine``, e.g. ``jnp.minimum``).
 
     ``others`` are ``(m, ...)`` arrays describing one entity per index ``o`` (positions, masks);
-    ``term`` returns the contribution of entity ``o`` to every robot, ``(n, *B)``. Up to
+    ``term`` returns the contribution of entity ``o`` to every robot, ``(n, *B)``; it must be
+    element-wise in the rows it is given (broadcasting them), which it gets as ``a[o:o + 1]``,
+    the leading axis kept (the fold's result has the shape of ``term(*(a[o] ...))``). Up to
     :data:`BLOCK` entities are unrolled into one expression; beyond, a ``lax.scan`` runs over
     blocks of :data:`BLOCK` (the last one zero-padded: padded entities must have a false mask
     among ``others``, so that ``term`` gives the identity of ``combine`` for them).
     """
     m = others[0].shape[0]
+    # each entity's rows are sliced with their leading axis kept, (1, ...), and the block's
+    # total takes the shape a term has on a[o] once, at its end: XLA's reshape mover would
+    # otherwise sink the reshape of every a[o] through the whole chain of terms, one
+    # operation per round of its simplification passes (18 rounds in the paper's program, the
+    # cap of 25 at 16 robots among 24 obstacles). The same numbers: the terms are element-wise
+    # (measured: the same bits in every program compared, in as many kernels or fewer)
+    one = jax.eval_shape(term, *(a[0] for a in others))
 
     def block_sum(blk, count):
-        total = term(*(a[0] for a in blk))
+        total = term(*(_row(a, 0) for a in blk))
         for o in range(1, count):
-            total = combine(total, term(*(a[o] for a in blk)))
-        return total
+            total = combine(total, term(*(_row(a, o) for a in blk)))
+        return jax.tree_util.tree_map(lambda t, s: t.reshape(s.shape), total, one)
 
     if m <= BLOCK:
         return block_sum(others, m)
@@ -52,6 +61,13 @@ def fold(term: Callable[..., jax.Array], others: tuple[jax.Array, ...],
     total, _ = lax.scan(lambda acc, blk: (combine(acc, block_sum(blk, BLOCK)), None), first,
                         rest)
     return total
+
+
+def _row(a, o: int):
+    """Entity ``o`` of ``a``, its leading axis kept, ``(1, ...)``: a slice of a JAX array, of
+    a NumPy one on the host (a host constant, such as the robots' indices, stays one, and
+    what is computed from it is decided while tracing)."""
+    return a[o:o + 1]
 
 
 def fold_pairs(term: Callable[..., jax.Array], robots: tuple[jax.Array, ...],

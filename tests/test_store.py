@@ -11,12 +11,13 @@ from swarm_jax.rollout import Trajectory
 from swarm_jax.scenarios import from_points
 
 
-def _run(dtype=np.float32, T=7, n=3):
-    """A scenario with moving obstacles and target and a trajectory of random bits (no
-    simulation: the store only moves arrays)."""
-    scn = from_points([(0, 0), (5, 1), (2, 7)], [(30, 40), (50, 60)], (90, 80),
-                      rotation=[1.0, -1.0], target_velocity=(0.5, -0.25),
-                      obstacle_velocity=[(1.0, 0.0), (0.0, -2.0)])
+def _run(dtype=np.float32, T=7, n=3, n_obstacles=2):
+    """A scenario of 3 robots with moving obstacles (2, or 3) and target and a trajectory of
+    random bits (no simulation: the store only moves arrays)."""
+    scn = from_points([(0, 0), (5, 1), (2, 7)], [(30, 40), (50, 60), (70, 10)][:n_obstacles],
+                      (90, 80), rotation=[1.0, -1.0, 1.0][:n_obstacles],
+                      target_velocity=(0.5, -0.25),
+                      obstacle_velocity=[(1.0, 0.0), (0.0, -2.0), (0.5, 0.5)][:n_obstacles])
     scn = type(scn)(**{k: np.asarray(v).astype(dtype) if np.asarray(v).dtype.kind == "f"
                        else np.asarray(v) for k, v in vars(scn).items()})
     rng = np.random.default_rng(0)
@@ -90,11 +91,7 @@ def test_write_run_writes_the_bytes_of_the_dataset(tmp_path, dtype, n_obstacles)
     bytes ``write`` writes for the run's ``trajectory_dataset``: the same variables in the
     same order, the same encoding (NaN fill values, booleans as int8), the same attributes,
     extra ones included."""
-    scn, traj = _run(dtype)
-    if n_obstacles == 3:
-        scn = from_points([(0, 0), (5, 1), (2, 7)], [(30, 40), (50, 60), (70, 10)], (90, 80))
-        scn = type(scn)(**{k: np.asarray(v).astype(dtype) if np.asarray(v).dtype.kind == "f"
-                           else np.asarray(v) for k, v in vars(scn).items()})
+    scn, traj = _run(dtype, n_obstacles=n_obstacles)
     kw = dict(metrics={"reached": True, "collisions": np.int32(2),
                        "formed_time": np.float32(np.nan), "max_speed": np.float32(np.inf)},
               params=Params(), model=DEFAULT_MODEL, config="sim:\n  dt: 0.05\n",

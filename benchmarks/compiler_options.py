@@ -4,12 +4,14 @@
     python -m benchmarks.compiler_options --scene 16:24 --batch 256 --steps 400
     python -m benchmarks.compiler_options --x64 --batch 1024
     python -m benchmarks.compiler_options --options legacy_emitters w256 --rounds 3
+    python -m benchmarks.compiler_options --scene 9:35 --batch 16 --steps 200 --neighbours cells
 
 ``swarm_jax.simulate`` on one scene (``paper``: the paper's U-trap; ``N:M``: a clutter scene of
 N robots among M obstacles) with ``--batch`` variants (``c1`` and ``k_2j`` spread over the batch)
-and ``--steps`` steps on the dense path, one CPU device, the compilation cache off. Each option
-set is compiled afresh and run twice per round, the sets taking turns for ``--rounds`` rounds
-so that a shared machine's slow phases hit each; prints every round and, per set, the median
+and ``--steps`` steps on the dense path (``--neighbours cells``: on the neighbour lists), one
+CPU device, the compilation cache off. Each option set is compiled afresh and run twice per
+round, the sets taking turns for ``--rounds`` rounds so that a shared machine's slow phases
+hit each; prints every round and, per set, the median
 compile seconds and the best run's swarm-steps/s, and whether every metric and the whole
 trajectory equal the project's options' bit for bit (``np.array_equal``). An option a set
 names is added to :data:`swarm_jax.rollout.COMPILER_OPTIONS` (``none``: XLA's defaults).
@@ -29,6 +31,10 @@ OPTIONS = {
     "legacy_emitters": {"xla_cpu_use_fusion_emitters": False},
     "w256": {"xla_cpu_prefer_vector_width": 256},
     "cheap_llvm": {"xla_llvm_disable_expensive_passes": True},
+    "fast_compile": {"xla_cpu_opt_preset": "CPU_OPT_PRESET_FAST_COMPILE"},
+    "O1": {"xla_backend_optimization_level": 1},
+    "O2": {"xla_backend_optimization_level": 2},
+    "region_copies": {"xla_cpu_copy_insertion_use_region_analysis": True},
     "none": None,
 }
 
@@ -39,6 +45,7 @@ def main(argv=None) -> int:
     ap.add_argument("--batch", type=int, default=4096)
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--x64", action="store_true", help="float64")
+    ap.add_argument("--neighbours", default="dense", choices=["dense", "cells"])
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--options", nargs="+", choices=sorted(set(OPTIONS) - {"project"}),
                     default=["legacy_emitters"], help="the sets beside the project's")
@@ -68,7 +75,7 @@ def main(argv=None) -> int:
         n, m = (int(x) for x in a.scene.split(":"))
         scn = S.take(S.make_batch(S.ScenarioSpec(family="clutter", n_robots=n, n_obstacles=m,
                                                  cluster_size=80.0), seed=3, count=1), 0)
-    sim = sj.SimOptions(n_steps=a.steps, metric_every=10, neighbours="dense")
+    sim = sj.SimOptions(n_steps=a.steps, metric_every=10, neighbours=a.neighbours)
     p = replace_flat(sj.Params(), **{"gains.c1": np.linspace(0.0, 1.6, a.batch),
                                      "gains.k_2j": np.linspace(0.8, 1.6, a.batch)})
     sets = ["project", *a.options]
@@ -95,7 +102,7 @@ def main(argv=None) -> int:
             print(f"round {rnd + 1} {name:16s} compile {compile_s:6.2f} s, run {min(runs):7.3f} s "
                   f"(load {os.getloadavg()[0]:.1f})", flush=True)
     ref = seen["project"]["leaves"]
-    print(f"{a.scene}, {a.batch} variants x {a.steps} steps, "
+    print(f"{a.scene}, {a.neighbours} path, {a.batch} variants x {a.steps} steps, "
           f"{'float64' if a.x64 else 'float32'}, one device:")
     for name in sets:
         s = seen[name]

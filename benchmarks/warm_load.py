@@ -41,6 +41,7 @@ t0 = time.perf_counter()
 import jax
 import swarm_jax as sj
 from jax import monitoring
+from benchmarks.compile_time import rollout_program
 from swarm_jax import rollout as R
 from swarm_jax.compilation_cache import use_default
 t1 = time.perf_counter()
@@ -48,56 +49,56 @@ hits = []
 monitoring.register_event_listener(
     lambda e, **_: hits.append(e) if e == "/jax/compilation_cache/cache_hits" else None)
 use_default()
-scn = sj.paper_u_trap()
-sim = sj.SimOptions(n_steps=int(sys.argv[1]), record_every=int(sys.argv[2]))
-p, scn = R.pad_to_lanes(sj.params.as_arrays(sj.Params(), scn.robot_x.dtype), scn, R.LANES)
-b = R.resolve_batching("auto", scn.n_robots, scn.n_obstacles)
-args = (p, scn, None, sim.horizon(), sj.DEFAULT_MODEL, sim.program(), b, R.PAPER)
+# swarm-sim's default run: the paper U-trap, Table I, the paper's limits, the dense path
+fn, args, b = rollout_program("paper", "auto", int(sys.argv[1]), int(sys.argv[2]))
 store, same = sys.argv[3], None
-if store == "-":  # simulate's program as it is
-    fn = R._simulate_fn(True)
-    t2 = time.perf_counter()
+
+
+def load(fn, args, dynamic):
+    # seconds of tracing, lowering, compiling (a cache hit) and running; the results
+    ts = [time.perf_counter()]
     traced = fn.trace(*args)
-    t3 = time.perf_counter()
+    ts.append(time.perf_counter())
     lowered = traced.lower()
-    t4 = time.perf_counter()
+    ts.append(time.perf_counter())
     compiled = lowered.compile()
-    t5 = time.perf_counter()
-    jax.block_until_ready(compiled(*args[:4]))
-    t6 = time.perf_counter()
+    ts.append(time.perf_counter())
+    out = jax.block_until_ready(compiled(*dynamic))
+    ts.append(time.perf_counter())
+    return [b - a for a, b in zip(ts, ts[1:])], out
+
+
+if store == "-":  # simulate's program as it is
+    times, _ = load(fn, args, args[:4])
 else:  # the same rollout exported: arrays in and out as flat lists
     import numpy as np
     from jax import export
+    p, scn, _, steps, model, sim, _, law = args
     leaves, tree = jax.tree_util.tree_flatten((p, scn))
     if not os.path.exists(os.path.join(store, "program.bin")):
-        rollout = R.make_rollout(sj.DEFAULT_MODEL, sim.program(), b, R.PAPER)
+        rollout = R.make_rollout(model, sim, b, law)
 
         def flat(leaves, n):
             p_, s_ = jax.tree_util.tree_unflatten(tree, leaves)
             return jax.tree_util.tree_leaves(tuple(rollout(p_, s_, None, n)))
 
-        exported = export.export(R.jit(flat))(leaves, args[3])
+        exported = export.export(R.jit(flat))(leaves, steps)
         with open(os.path.join(store, "program.bin"), "wb") as f:
             f.write(exported.serialize())
         # the reference: simulate's own program, its results in the same order
-        direct = jax.tree_util.tree_leaves(R._simulate_fn(True)(*args))
+        direct = jax.tree_util.tree_leaves(fn(*args))
         np.savez(os.path.join(store, "results.npz"), *[np.asarray(x) for x in direct])
-    t2 = time.perf_counter()
+    t = time.perf_counter()
     with open(os.path.join(store, "program.bin"), "rb") as f:
         exported = export.deserialize(bytearray(f.read()))
-    traced = R.jit(exported.call).trace(leaves, args[3])
-    t3 = time.perf_counter()
-    lowered = traced.lower()
-    t4 = time.perf_counter()
-    compiled = lowered.compile()
-    t5 = time.perf_counter()
-    out = [np.asarray(x) for x in jax.block_until_ready(compiled(leaves, args[3]))]
-    t6 = time.perf_counter()
+    times, out = load(R.jit(exported.call), (leaves, steps), (leaves, steps))
+    times[0] += time.perf_counter() - t - sum(times)  # the read counts as tracing
+    out = [np.asarray(x) for x in out]
     with np.load(os.path.join(store, "results.npz")) as saved:
         same = all(np.array_equal(saved[f"arr_{i}"], x, equal_nan=True)
                    for i, x in enumerate(out)) and len(saved.files) == len(out)
-print(json.dumps({"import": t1 - t0, "trace": t3 - t2, "lower": t4 - t3, "cache read": t5 - t4,
-                  "run": t6 - t5, "hit": len(hits) > 0, "same": same}))
+print(json.dumps({"import": t1 - t0, **dict(zip(("trace", "lower", "cache read", "run"), times)),
+                  "hit": len(hits) > 0, "same": same}))
 """
 
 PIECES = ("import", "trace", "lower", "cache read", "run")

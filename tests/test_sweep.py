@@ -76,6 +76,26 @@ def test_chunk_size_changes_no_result(tmp_path):
     pd.testing.assert_frame_equal(a, b, check_exact=True)  # bit for bit
 
 
+def test_a_chunk_runs_on_a_device_per_lane_block_it_fills_with_the_same_bits(tmp_path):
+    """A chunk of one lane block (64 variants) or fewer runs on one of the test run's two
+    devices, a larger one on both: every row has the same bits either way."""
+    from swarm_jax.sweep.engine import chunk_devices
+
+    assert len(jax.local_devices()) == 2
+    two = ("d0", "d1")
+    assert [chunk_devices(two, c, 64) for c in (1, 64, 65, 4096)] == [("d0",), ("d0",), two, two]
+    assert chunk_devices(two, 2, 1) == two  # one variant at a time: a device per variant
+    assert chunk_devices(("d0",), 4096, 64) == ("d0",)
+    grid = ("sweep.space.axes=[{name: gains.c1, low: 0.0, high: 1.4, num: 5}, "
+            "{name: gains.c2, low: 0.5, high: 2.5, num: 5}]")
+    one, a = _run(tmp_path / "one", 16, grid)
+    both, b = _run(tmp_path / "both", 128, grid)
+    assert 64 < len(a) <= 128  # the feasible points x 4 scenes: one chunk of two blocks
+    assert one["execution"]["devices"] == one["runs"][-1]["devices"] == 1
+    assert both["execution"]["devices"] == both["runs"][-1]["devices"] == 2
+    pd.testing.assert_frame_equal(a, b, check_exact=True)  # bit for bit
+
+
 def test_balanced_rows_use_as_many_chunks_as_asked_and_no_more_rows():
     from swarm_jax.sweep.layout import balanced_rows
 

@@ -166,18 +166,19 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
     too_large = study_size_problem(n_points, n_s, len(study.readings))
     if too_large:
         raise StudyError(f"study {study.name}: {too_large}; narrow the space or split it")
-    devices = tuple(jax.local_devices())
-    n_dev = len(devices)
+    local = tuple(jax.local_devices())
+    L = study.scenarios.lanes
     with study_lock(out_dir, log):
         manifest = read_manifest(out_dir)
         if manifest is not None:
             _refuse_other(manifest, study, execution, n_points, out_dir)
         else:
+            rows = balanced_rows(execution.chunk_size, n_var)
             manifest = {
                 "study": study.name, "study_id": study.study_id, "definition": study.definition,
                 "shard": {"index": execution.shard_index, "count": execution.shard_count},
-                "execution": {"chunk_size": balanced_rows(execution.chunk_size, n_var),
-                              "requested_chunk_size": execution.chunk_size, "devices": n_dev},
+                "execution": {"chunk_size": rows, "requested_chunk_size": execution.chunk_size,
+                              "devices": len(chunk_devices(local, rows, L))},
                 "points": report, "n_points": n_points, "n_scenarios": n_s,
                 "readings": [r.name for r in study.readings],
                 "limits": {r.name: study.limits(r) for r in study.readings},
@@ -191,7 +192,8 @@ def run_study(study: Study, out_dir: Path, execution: Execution = Execution(),  
         # the same compiled loops for every chunk size and device count, hence the same bits
         # for every variant; one variant at a time (large scenes, swarm_jax.rollout.layout)
         # pads nothing
-        L = study.scenarios.lanes
+        devices = chunk_devices(local, C, L)
+        n_dev = len(devices)
         C_pad = math.ceil(C / (n_dev * L)) * n_dev * L
         # chunks recorded and present must still be sound (checksum, table, ids): damage is
         # refused, not silently redone; chunks not recorded or gone are computed
@@ -237,6 +239,16 @@ def _release_programs() -> None:
     again is compiled again, or read from the persistent compilation cache, with its bits."""
     _chunk_program.cache_clear()
     jax.clear_caches()
+
+
+def chunk_devices(local: tuple, chunk: int, lanes: int) -> tuple:
+    """The devices a study's chunks of ``chunk`` variants run on: one per block of ``lanes``
+    (:attr:`~swarm_jax.sweep.study.ScenarioSet.lanes`) the chunk fills, at most the ``local``
+    ones. A chunk of one block or less runs on one device: split over two, each device computes
+    a padded block of its own for half the variants (the CI smoke study's chunks of 16 ran in
+    0.64-0.68 s on two devices, 0.17-0.32 s on one). A variant's bits do not depend on the
+    devices."""
+    return local[: max(1, min(len(local), math.ceil(chunk / lanes)))]
 
 
 def _program_key(study: Study, r: int) -> ModelOptions:

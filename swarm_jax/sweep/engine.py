@@ -246,8 +246,8 @@ def chunk_devices(local: tuple, chunk: int, lanes: int) -> tuple:
     (:attr:`~swarm_jax.sweep.study.ScenarioSet.lanes`) the chunk fills, at most the ``local``
     ones. A chunk of one block or less runs on one device: split over two, each device computes
     a padded block of its own for half the variants (the CI smoke study's chunks of 16 ran in
-    0.64-0.68 s on two devices, 0.17-0.32 s on one). A variant's bits do not depend on the
-    devices."""
+    0.6-0.7 s on two devices, 0.2 s on one: ``python -m benchmarks.study_programs --run
+    ci_smoke``). A variant's bits do not depend on the devices."""
     return local[: max(1, min(len(local), math.ceil(chunk / lanes)))]
 
 

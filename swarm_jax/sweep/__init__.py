@@ -1,7 +1,8 @@
 """The sweep engine: parameter points x scenarios x readings, run in chunks through one
 compiled function per program reading (readings that differ in parameters or value switches
 alone share one: :func:`~swarm_jax.sweep.program.program_reading`), sharded over the local
-devices, resumable, checked.
+devices (one per lane block a chunk fills: :func:`~swarm_jax.sweep.engine.chunk_devices`),
+resumable, checked.
 
 Layout of a study directory (one per run, or one per shard of a multirun):
 

@@ -45,17 +45,20 @@ def scene(size: str):
                                        cluster_size=80.0), seed=3, count=2)
 
 
-def rollout_program(size: str, batching: str, steps: int, record_every: int = 0) -> tuple:
+def rollout_program(size: str, batching: str, steps: int, record_every: int = 0,
+                    neighbours: str = "dense") -> tuple:
     """``(fn, args, batching)``: ``simulate``'s jitted rollout and the arguments it takes for
     the scene ``size`` (the batch padded as ``simulate`` pads it, the horizon as data; the
     trajectory recorded every ``record_every`` steps, 0: none), with the layout ``batching``
-    resolved."""
+    and the pair path ``neighbours`` resolved (``cells``: the lists sized from the scene, as
+    ``simulate`` sizes them)."""
     import swarm_jax as sj
+    from swarm_jax import neighbours as N
     from swarm_jax import rollout as R
 
     scn, p = scene(size), sj.Params()
-    sim = sj.SimOptions(n_steps=steps, metric_every=10, record_every=record_every,
-                        neighbours="dense")
+    sim = N.resolve(sj.SimOptions(n_steps=steps, metric_every=10, record_every=record_every,
+                                  neighbours=neighbours), scn, sj.params.as_arrays(p))
     b = R.resolve_batching(batching, scn.n_robots, scn.n_obstacles)
     p, scn = (R.pad_to_lanes(p, scn, R.LANES) if b == "minor_axis"
               else (sj.params.as_arrays(p, scn.robot_x.dtype), scn))

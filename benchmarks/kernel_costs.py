@@ -2,6 +2,7 @@
 timers, and its kernels' LLVM time by where they run.
 
     python -m benchmarks.kernel_costs [--size paper] [--batching minor_axis] [--steps 200]
+    python -m benchmarks.kernel_costs --size 9:35 --neighbours cells   # on the neighbour lists
 
 The program is compiled in a child process (``benchmarks.compile_time``'s program, the cache
 off) with XLA's compile log on (``TF_CPP_VMODULE=ir_compiler=1,cpu_compiler=1``); this script
@@ -29,7 +30,8 @@ import sys
 import jax
 from benchmarks import compile_time as C
 jax.config.update("jax_enable_compilation_cache", False)
-fn, args, _ = C.rollout_program(sys.argv[1], sys.argv[2], int(sys.argv[3]))
+fn, args, _ = C.rollout_program(sys.argv[1], sys.argv[2], int(sys.argv[3]),
+                                neighbours=sys.argv[4])
 print("HLO_TEXT_FOLLOWS")
 print(fn.lower(*args).compile().as_text())
 """
@@ -53,12 +55,13 @@ def main(argv=None) -> dict:
     ap.add_argument("--size", default="paper", help="N:M or paper")
     ap.add_argument("--batching", default="minor_axis", choices=["minor_axis", "per_variant"])
     ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--neighbours", default="dense", choices=["dense", "cells"])
     args = ap.parse_args(argv)
     env = dict(os.environ, TF_CPP_MIN_LOG_LEVEL="0", SWARM_JAX_COMPILATION_CACHE="",
                TF_CPP_VMODULE="ir_compiler=1,cpu_compiler=1")
     run = subprocess.run([sys.executable, "-c", CHILD, args.size, args.batching,
-                          str(args.steps)], env=env, capture_output=True, text=True,
-                         check=True)
+                          str(args.steps), args.neighbours], env=env, capture_output=True,
+                         text=True, check=True)
     hlo = run.stdout.split("HLO_TEXT_FOLLOWS", 1)[1]
     where = where_kernels_run(hlo)
     # the rollout program's part of the log (a clutter scene's generator compiles first)
@@ -74,7 +77,7 @@ def main(argv=None) -> dict:
     jit = re.search(r"Compiling \[jit_run\] for CPU using JIT time: ([0-9.]+) (us|ms|s) ",
                     run.stderr)
     total = sum(sum(t) for t in groups.values())
-    print(f"{args.size} {args.batching}, {args.steps} steps: HLO passes "
+    print(f"{args.size} {args.batching}, {args.neighbours} path, {args.steps} steps: HLO passes "
           f"{_ms(*passes.groups()) / 1e3:.2f} s, code generation and LLVM "
           f"{_ms(*jit.groups()) / 1e3:.2f} s (wall)")
     print(f"  {sum(map(len, groups.values()))} LLVM modules, {total / 1e3:.2f} s of LLVM "

@@ -39,7 +39,6 @@ CHILD = """
 import json, os, sys, time
 t0 = time.perf_counter()
 import jax
-import swarm_jax as sj
 from jax import monitoring
 from benchmarks.compile_time import rollout_program
 from swarm_jax import rollout as R
@@ -106,8 +105,8 @@ PIECES = ("import", "trace", "lower", "cache read", "run")
 
 def _child(steps: int, record_every: int, env: dict, store: str) -> dict:
     r = subprocess.run([sys.executable, "-c", CHILD, str(steps), str(record_every), store],
-                       env=env,
-                       capture_output=True, text=True, timeout=600, cwd=ROOT, check=False)
+                       env=env, capture_output=True, text=True, timeout=600, cwd=ROOT,
+                       check=False)
     if r.returncode != 0:
         raise SystemExit(f"the child failed ({r.returncode}):\n{r.stderr[-2000:]}")
     return json.loads(r.stdout.strip().splitlines()[-1])

@@ -6,11 +6,12 @@ loop per device (``jax.shard_map``), and one device, side by side in one process
 The study of ``--sweep`` (with the overrides) is built as ``swarm-sweep`` builds it; its first
 reading's chunk program is made three ways from :func:`swarm_jax.sweep.make_chunk_fn`, each with
 the project's compiler options: on one device; on two with the inputs split along the batch and
-XLA's SPMD partitioner splitting the program (``jit`` with shardings); on two as one loop per
-device over its half (``shard_map``). Each is compiled with the compilation cache off (seconds
-printed), then the three run one full chunk of the engine's size in turn for ``--rounds``
-rounds; prints the median and fastest swarm-steps/s and whether every metric of every variant
-has the same bits in all three (``np.array_equal``).
+XLA's SPMD partitioner splitting the program (``jit`` with shardings, what the engine did
+before); on two as one loop per device over its half (``shard_map``, the engine's). Each is
+compiled with the compilation cache off (seconds printed), then the three run one full chunk
+of the engine's size in turn for ``--rounds`` rounds; prints the median and fastest
+swarm-steps/s and whether every metric of every variant has the same bits in all three
+(``np.array_equal``).
 """
 
 from __future__ import annotations
@@ -33,7 +34,6 @@ def main(argv: list[str] | None = None) -> int:
     import jax
     import jax.numpy as jnp
     import numpy as np
-    from jax.sharding import PartitionSpec as P
 
     from swarm_jax import config as C
     from swarm_jax.metrics import METRIC_NAMES
@@ -68,17 +68,16 @@ def main(argv: list[str] | None = None) -> int:
     programs, args = {}, {}
     for name, dv in (("one device", devs[:1]), ("two, partitioned", devs),
                      ("two, shard_map", devs)):
-        # the engine's chunk program on these devices (jit with shardings), and beside it the
-        # same chunk function as one loop per device
+        # the engine's chunk program on these devices (one device; on two, one loop per
+        # device, shard_map), and beside it the same chunk function partitioned by XLA
+        # (jit with shardings), as the engine made it before
         fn, rep, bat = _chunk_program(key, sim, tuple(points), dv, study.controller,
                                       study.scenarios.batching)
-        if name == "two, shard_map":
+        if name == "two, partitioned":
             chunk = make_chunk_fn(key, sim, tuple(points), study.controller,
                                   study.scenarios.batching)
-            fn = jit(jax.shard_map(chunk, mesh=bat.mesh,
-                                   in_specs=(P(), P(), P(), P("v"), P("v"), P(), P(), P()),
-                                   out_specs=P("v"), check_vma=False),
-                     in_shardings=(rep, rep, rep, bat, bat, rep, rep, rep), out_shardings=bat)
+            fn = jit(chunk, in_shardings=(rep, rep, rep, bat, bat, rep, rep, rep),
+                     out_shardings=bat)
         args[name] = (base, pts_in, scn_in, *variant_indices(v, n_s, bat), study.own, values,
                       horizon)
         t0 = time.perf_counter()

@@ -80,8 +80,13 @@ def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
     (``sim``: a :meth:`~swarm_jax.params.SimOptions.program`, the horizon then data), and its
     (replicated, batch) shardings: ``fn(base, points, scenarios, p_idx, s_idx, own, values,
     n_steps)``. ``batching``: the layout decided for the study's scenes
-    (:func:`swarm_jax.rollout.layout`); ``per_variant`` on several devices runs each device's
-    share of the chunk as its own loop (``shard_map``), the loop a single run compiles.
+    (:func:`swarm_jax.rollout.layout`). On several devices each device runs its share of the
+    chunk as its own program (``shard_map``): under ``per_variant`` the loop a single run
+    compiles; on the lanes, a loop whose data-dependent trip counts (the connectivity metric's
+    label rounds, the neighbour lists' rebuilds) are its own share's. XLA's partitioning of
+    the whole chunk gave the same bits but met at every such trip (an all-reduce of the
+    loop's condition across the devices) and ran 1.2x slower on two CPU devices
+    (``python -m benchmarks.chunk_partitioning``).
 
     Kept per process, so that a second run of the same shapes (a resume, another shard, a
     notebook rerun) reuses the compiled program instead of compiling again.
@@ -89,7 +94,7 @@ def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
     mesh = Mesh(np.asarray(devices), ("v",))
     rep, bat = NamedSharding(mesh, PartitionSpec()), NamedSharding(mesh, PartitionSpec("v"))
     chunk = make_chunk_fn(model, sim, swept, controller, batching)
-    if batching == "per_variant" and len(devices) > 1:
+    if len(devices) > 1:
         chunk = jax.shard_map(chunk, mesh=mesh, in_specs=(P(), P(), P(), P("v"), P("v"), P(),
                                                           P(), P()),
                               out_specs=P("v"), check_vma=False)

@@ -12,12 +12,13 @@ slow phases of a shared machine hit each; the script prints the median and faste
 swarm-steps/s of each and their ratios, and checks that the three give every variant the same
 bits (``np.array_equal``).
 
-Then what the machine allows: the one-device program in a child process pinned to one core
-(``os.sched_setaffinity`` before JAX starts), alone, and then in two such processes at once,
-one per core. The ratio of the unpinned to the pinned rate is how much of the second core one
-device already keeps busy (XLA:CPU runs large loop fusions on its intra-op threads); the two
-processes' summed rate is what both cores give this program with nothing shared between them,
-and its ratio to the one-device rate bounds what two devices can gain over one here.
+Then what the machine allows: the one-device program in two child processes pinned one per
+core (``os.sched_setaffinity`` before JAX starts), the first computing alone and then both at
+once, three times in turn. The ratio of the unpinned one-device rate to the pinned one is how
+much of the second core one device already keeps busy (XLA:CPU runs large loop fusions on its
+intra-op threads); the two processes' summed rate is what both cores give this program with
+nothing shared between them, and its ratio to the one-device rate bounds what two devices can
+gain over one here.
 """
 
 from __future__ import annotations
@@ -52,37 +53,54 @@ def _timed(fn) -> float:
     return time.perf_counter() - t0
 
 
-def pinned(batch: int, steps: int, rounds: int, start_at: float = 0.0) -> dict:
-    """The one-device program in this process (which the caller pinned): median and best s.
-    Its timed calls start at ``start_at`` (``time.time()``; 0: at once), so that two such
-    processes compute at the same time whatever their compile took."""
+def pinned(batch: int, steps: int, rounds: int, starts: list[float]) -> dict:
+    """The one-device program in this process (which the caller pinned): ``rounds`` timed
+    calls from each time of ``starts`` (``time.time()``; none: once, at once), so that two
+    such processes compute together or alone at set times whatever their compiles took.
+    ``{"median_s": [one per window], "late": ready after the first window began}``."""
     import jax
 
     params, scn = _inputs(batch)
     compiled = _program(batch, steps).lower(params, scn).compile()
     jax.block_until_ready(compiled(params, scn))
-    late = start_at > 0 and time.time() > start_at  # ready after the others began
-    time.sleep(max(0.0, start_at - time.time()))
-    t = [_timed(lambda: compiled(params, scn)) for _ in range(rounds)]
-    return {"median_s": statistics.median(t), "best_s": min(t), "late": late}
+    late = bool(starts) and time.time() > starts[0]
+    medians = []
+    for start in starts or [0.0]:
+        time.sleep(max(0.0, start - time.time()))
+        medians.append(statistics.median(_timed(lambda: compiled(params, scn))
+                                         for _ in range(rounds)))
+    return {"median_s": medians, "late": late}
 
 
-def _pinned_children(cores: list[int], batch: int, steps: int, rounds: int) -> list[dict]:
-    """The one-device program in one child process per core of ``cores``, at the same time
-    (their timed calls start together, 30 s from now: after every child's compile)."""
-    start = time.time() + 30.0
-    procs = [subprocess.Popen(
+def alone_and_together(cores: list[int], batch: int, steps: int, rounds: int,
+                       call_s: float, windows: int = 3) -> dict:
+    """The one-device program in two child processes pinned one per core of ``cores``:
+    ``windows`` times the first alone, then both at once, in turn (each window long enough
+    for ``rounds`` calls of ``call_s`` pinned to one core, twice over). Returns the rates
+    (swarm-steps/s, the median over the windows): ``alone`` (the first process by itself),
+    ``together`` (the two processes' rates summed) and whether a child was ready late."""
+    span = 2.0 * rounds * call_s + 1.0
+    t0 = time.time() + 40.0  # after both children's imports and compiles
+    starts = [t0 + i * span for i in range(2 * windows)]  # alone, together, alone, ...
+    plans = {cores[0]: starts, cores[1]: starts[1::2]}
+    procs = {c: subprocess.Popen(
         [sys.executable, "-m", "benchmarks.devices", "--pinned-child", "--core", str(c),
-         "--start-at", str(start), "--batch", str(batch), "--steps", str(steps),
-         "--rounds", str(rounds)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        for c in cores]
-    out = []
-    for p in procs:
-        stdout, stderr = p.communicate()
-        if p.returncode:
-            raise SystemExit(f"a pinned child failed ({p.returncode}):\n{stderr[-2000:]}")
-        out.append(json.loads(stdout.strip().splitlines()[-1]))
-    return out
+         "--starts", ",".join(f"{t:.3f}" for t in plan), "--batch", str(batch),
+         "--steps", str(steps), "--rounds", str(rounds)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for c, plan in plans.items()}
+    res = {}
+    for c, proc in procs.items():
+        stdout, stderr = proc.communicate()
+        if proc.returncode:
+            raise SystemExit(f"a pinned child failed ({proc.returncode}):\n{stderr[-2000:]}")
+        res[c] = json.loads(stdout.strip().splitlines()[-1])
+    work = batch * steps
+    first, second = res[cores[0]]["median_s"], res[cores[1]]["median_s"]
+    alone = [work / t for t in first[0::2]]
+    together = [work / a + work / b for a, b in zip(first[1::2], second, strict=True)]
+    return {"alone": statistics.median(alone), "together": statistics.median(together),
+            "alone_windows": alone, "together_windows": together,
+            "late": any(r["late"] for r in res.values())}
 
 
 #: The programs side by side: name -> what it is (printed).
@@ -128,7 +146,9 @@ def side_by_side(batch: int, steps: int, rounds: int) -> dict:
             t[name].append(_timed(lambda name=name: progs[name](*args[name])))
     rate = {k: {"median": batch * steps / statistics.median(v), "best": batch * steps / min(v)}
             for k, v in t.items()}
-    return {"compile_s": compile_s, "rate": rate, "same_bits": same,
+    # the loops' conditions XLA's partitioning turned into all-reduces across the devices
+    all_reduces = progs["two_partitioned"].as_text().count(" all-reduce(")
+    return {"compile_s": compile_s, "rate": rate, "same_bits": same, "all_reduces": all_reduces,
             "ratio_median": rate["two"]["median"] / rate["one"]["median"],
             "ratio_best": rate["two"]["best"] / rate["one"]["best"], "calls_s": t}
 
@@ -141,7 +161,7 @@ def main(argv=None) -> None:
     ap.add_argument("--out", default=None, help="write the figures as JSON here")
     ap.add_argument("--pinned-child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--core", type=int, default=None, help=argparse.SUPPRESS)
-    ap.add_argument("--start-at", type=float, default=0.0, help=argparse.SUPPRESS)
+    ap.add_argument("--starts", default="", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.batch < 2 or a.batch % 2 or a.steps < 10 or a.steps % 10 or a.rounds < 1:
         ap.error("--batch must be even and >= 2, --steps a multiple of 10, --rounds >= 1")
@@ -151,19 +171,18 @@ def main(argv=None) -> None:
     if a.pinned_child:
         os.sched_setaffinity(0, {cores[0] if a.core is None else a.core})  # before JAX starts
         configure_jax(devices=1)
-        print(json.dumps(pinned(a.batch, a.steps, a.rounds, a.start_at)))
+        starts = [float(t) for t in a.starts.split(",")] if a.starts else []
+        print(json.dumps(pinned(a.batch, a.steps, a.rounds, starts)))
         return
     if len(cores) < 2:
         raise SystemExit(f"needs two cores, this process may use {len(cores)}")
     configure_jax(devices=2)
     res = side_by_side(a.batch, a.steps, a.rounds)
-    work = a.batch * a.steps
-    rate_of = lambda c: {"median": work / c["median_s"], "best": work / c["best_s"]}  # noqa: E731
-    alone = rate_of(_pinned_children(cores[:1], a.batch, a.steps, a.rounds)[0])
-    together = _pinned_children(cores[:2], a.batch, a.steps, a.rounds)
-    both = {k: sum(rate_of(c)[k] for c in together) for k in ("median", "best")}
-    res.update(pinned_one_core=alone, two_pinned_processes=both,
-               late=any(c["late"] for c in together), machine=machine(),
+    # a call pinned to one core takes up to about twice the unpinned one-device call
+    call_s = 2.0 * statistics.median(res["calls_s"]["one"])
+    cpu = alone_and_together(cores[:2], a.batch, a.steps, a.rounds, call_s)
+    alone, both = cpu["alone"], cpu["together"]
+    res.update(pinned=cpu, machine=machine(),
                case={"n_robots": 4, "n_obstacles": 10, "batch": a.batch, "steps": a.steps})
     r = res["rate"]
     print(f"core case, {a.batch} variants x {a.steps} steps, {a.rounds} alternating rounds "
@@ -173,17 +192,18 @@ def main(argv=None) -> None:
               f"   (compile {res['compile_s'][name]:.1f} s)")
     print(f"  two / one:             {res['ratio_median']:.2f}x / {res['ratio_best']:.2f}x "
           f"(partitioned: {r['two_partitioned']['median'] / r['one']['median']:.2f}x / "
-          f"{r['two_partitioned']['best'] / r['one']['best']:.2f}x)")
-    print(f"  one device in a process pinned to one core: {alone['median']:.3g} / "
-          f"{alone['best']:.3g}; one device unpinned / pinned: "
-          f"{r['one']['median'] / alone['median']:.2f}x / {r['one']['best'] / alone['best']:.2f}x"
-          " (what one device already takes of the second core)")
-    print(f"  two such processes at once, one per core, summed: {both['median']:.3g} / "
-          f"{both['best']:.3g} = {both['median'] / alone['median']:.2f}x one core; against one "
-          f"device unpinned {both['median'] / r['one']['median']:.2f}x / "
-          f"{both['best'] / r['one']['best']:.2f}x (both cores, nothing shared between them)"
-          + (" [a process was ready late: the two did not wholly overlap]" if res["late"]
-             else ""))
+          f"{r['two_partitioned']['best'] / r['one']['best']:.2f}x; its program holds "
+          f"{res['all_reduces']} all-reduce(s) across the devices)")
+    one = r["one"]["median"]
+    print(f"  one device in a process pinned to one core: {alone:.3g}; one device unpinned / "
+          f"pinned: {one / alone:.2f}x (what one device already takes of the second core)")
+    print(f"  two such processes at once, one per core, summed: {both:.3g} = "
+          f"{both / alone:.2f}x one core, {both / one:.2f}x one device unpinned (both cores, "
+          "nothing shared between them; medians of 3 windows alone and 3 together, in turn)"
+          + (" [a child was ready late: some windows did not overlap]" if cpu["late"] else ""))
+    print("  the windows, in turn (alone / together): " + ", ".join(
+        f"{x:.3g} / {y:.3g}" for x, y in zip(cpu["alone_windows"], cpu["together_windows"],
+                                             strict=True)))
     print(f"  same bits on one and two devices, both ways: {res['same_bits']}")
     if a.out:
         with open(a.out, "w") as f:

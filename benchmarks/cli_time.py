@@ -1,16 +1,18 @@
 """How long an interactive ``swarm-sim`` takes once its programs are in the compilation cache,
 against ``swarm-sim --version`` (starting Python and importing the command: the floor).
 
-    python -m benchmarks.cli_time [--rounds 5] [--base REV] [-- OVERRIDE ...]
+    python -m benchmarks.cli_time [--rounds 5] [--base REV] [--terminal] [-- OVERRIDE ...]
 
 A fresh compilation cache (a temporary ``SWARM_JAX_COMPILATION_CACHE``) is filled by one run
 first; then ``--version`` and the run alternate ``--rounds`` times, each a new process
 (``python -m swarm_jax.cli.sim``, this tree's code), so that slow phases of a shared machine
-hit both. Prints every round, the median wall times and their ratio, and the parts of the run
-it says itself (``done in``: loading and running its programs; ``wrote ... in``: the stored
-run and the figures). ``--base REV`` times a revision extracted with ``git archive`` in the
-same alternation, its own ``--version`` and run (with its own cache; the two trees' order
-alternates from round to round): a change to the imports moves both.
+hit both (``--terminal``: each on a pseudo-terminal, through util-linux's ``script``, where
+``swarm-sim`` may draw its bar over the simulated time). Prints every round, the median wall
+times and their ratio, and the parts of the run it says itself (``done in``: loading and
+running its programs; ``wrote ... in``: the stored run and the figures). ``--base REV`` times a
+revision extracted with ``git archive`` in the same alternation, its own ``--version`` and run
+(with its own cache; the two trees' order alternates from round to round): a change to the
+imports moves both.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shlex
 import statistics
 import subprocess
 import sys
@@ -28,7 +31,15 @@ from pathlib import Path
 from benchmarks.common import ROOT, extract_revision
 
 
-def _timed(cmd: list[str], env: dict) -> tuple[float, str]:
+def _on_a_terminal(cmd: list[str]) -> list[str]:
+    """``cmd`` run by ``script`` (util-linux) on a pseudo-terminal, as a user at a terminal runs
+    it (``swarm-sim`` then decides whether to draw its bar); the exit status is ``cmd``'s."""
+    return ["script", "-qec", shlex.join(cmd), "/dev/null"]
+
+
+def _timed(cmd: list[str], env: dict, terminal: bool = False) -> tuple[float, str]:
+    if terminal:
+        cmd = _on_a_terminal(cmd)
     t0 = time.perf_counter()
     # run outside every checkout: ``python -m`` puts the working directory first on the path,
     # which would import the tree found there whatever PYTHONPATH says
@@ -57,6 +68,8 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--base", help="a git revision to time beside this tree")
+    ap.add_argument("--terminal", action="store_true",
+                    help="run every command on a pseudo-terminal (script), as at a terminal")
     ap.add_argument("overrides", nargs="*", help="swarm-sim overrides (after --)")
     a = ap.parse_args(argv)
     if a.rounds < 1:
@@ -70,7 +83,8 @@ def main(argv=None) -> None:
                 enumerate(trees.items())}
         sim = [sys.executable, "-m", "swarm_jax.cli.sim"]
         for name, env in envs.items():  # fill each cache
-            wall, _ = _timed([*sim, f"hydra.run.dir={tmp / 'fill'}", *a.overrides], env)
+            wall, _ = _timed([*sim, f"hydra.run.dir={tmp / 'fill'}", *a.overrides], env,
+                             a.terminal)
             print(f"{name}: first run (compiling into a fresh cache) {wall:.2f} s", flush=True)
         # each tree's own --version (its imports, the floor), then its run
         walls = {k: [] for name in envs for k in (f"{name} --version", name)}
@@ -80,8 +94,9 @@ def main(argv=None) -> None:
             # another process is then no one tree's
             order = list(envs.items()) if r % 2 == 0 else list(envs.items())[::-1]
             for name, env in order:
-                v, _ = _timed([*sim, "--version"], env)
-                w, out = _timed([*sim, f"hydra.run.dir={tmp / f'run{r}'}", *a.overrides], env)
+                v, _ = _timed([*sim, "--version"], env, a.terminal)
+                w, out = _timed([*sim, f"hydra.run.dir={tmp / f'run{r}'}", *a.overrides], env,
+                                a.terminal)
                 walls[f"{name} --version"].append(v)
                 walls[name].append(w)
                 line.append(f"{name}: --version {v:.2f} s, run {w:.2f} s ({_parts(out)})")

@@ -9,12 +9,14 @@ import jax.numpy as jnp
 import pytest
 
 from swarm_jax.cli.terminal import (
+    LONG_RUN_ROBOT_STEPS,
     CompileClock,
     ConsoleFormatter,
     compile_clock,
     format_metric,
     metric_lines,
     significant,
+    wants_bar,
 )
 
 
@@ -130,3 +132,51 @@ def test_end_process_runs_atexit_flushes_and_keeps_the_status(case, status):
     assert r.stderr == "err"
     expect = {"plain": "line atexit ran\n", "thread": "line thread done\natexit ran\n"}[case]
     assert r.stdout == expect
+
+
+@pytest.mark.parametrize("setting, robot_steps, terminal, bar", [
+    ("auto", 12000 * 4, True, False),  # the paper's U-trap: its program is read back
+    ("auto", LONG_RUN_ROBOT_STEPS - 1, True, False),
+    ("auto", LONG_RUN_ROBOT_STEPS, True, True),
+    ("auto", 10 * LONG_RUN_ROBOT_STEPS, False, False),  # never off a terminal
+    (True, 1, True, True), (True, 1, False, False),
+    (False, 10 * LONG_RUN_ROBOT_STEPS, True, False),
+])
+def test_a_bar_is_drawn_on_a_terminal_for_long_runs_or_when_asked(setting, robot_steps,
+                                                                  terminal, bar):
+    assert wants_bar(setting, robot_steps, terminal) is bar
+
+
+def test_a_bad_progress_setting_is_refused():
+    with pytest.raises(ValueError, match="^progress must be auto, true or false, got 'yes'$"):
+        wants_bar("yes", 1, True)
+
+
+class _Stop(Exception):
+    pass
+
+
+@pytest.mark.parametrize("overrides, bar", [([], False), (["progress=true"], True),
+                                            (["sim.n_steps=250000"], True),
+                                            (["sim.n_steps=250000", "progress=false"], False)])
+def test_swarm_sim_on_a_terminal_draws_a_bar_for_long_runs_only(monkeypatch, tmp_path,
+                                                                overrides, bar):
+    """What ``swarm-sim`` hands ``simulate`` on a terminal: the bar (a program with a host
+    callback, compiled at every run) for a run of a million robot-steps or more, or when asked;
+    none for the paper's U-trap of 12 000 steps, whose program the compilation cache keeps."""
+    import sys
+
+    from swarm_jax import config as C
+    from swarm_jax.cli import sim
+
+    seen = []
+
+    def simulate(*args, progress=None):
+        seen.append(progress)
+        raise _Stop  # what was handed is all this test reads
+
+    monkeypatch.setattr(sim, "simulate", simulate)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    with pytest.raises(_Stop):
+        sim.run(C.compose("sim", *overrides), tmp_path)
+    assert (seen[0] is not None) is bar

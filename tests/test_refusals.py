@@ -461,6 +461,8 @@ BUILD_CASES = [
     ("scenario.target_velocity=[nan,0]", "scenario 'paper_u_trap': scenario.target_vx has "
                                          "non-finite velocities"),
     ("snapshots=-1", "snapshots must be >= 0"),
+    ("progress=maybe", "progress must be auto, true or false, got 'maybe'"),
+    ("progress=1", "progress must be auto, true or false, got 1"),
     ("scenario=u_trap scenario.center=[1e20,0]", "scenario.center has coordinates of "
                                                  "magnitude 1e+20"),
     ("scenario=u_trap scenario.center=[1,2,3]", "scenario.center must be [x, y]"),

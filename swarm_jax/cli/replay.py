@@ -265,13 +265,15 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
                     animate: bool = False, snapshots: int = 5,
                     record_every: int | None = None, figures: bool = True,
                     say: Callable[[str], None] = _silent,
-                    progress: bool = False) -> list[dict]:
+                    progress: bool | str = False) -> list[dict]:
     """Simulate ``rows`` (rows of the study's table) again with their trajectory recorded and
     write each one's ``trajectory.nc`` and (unless not ``figures``) figures under
     ``out_root``. ``say(line)`` hears what runs, each reading's compile and run times, each
     variant's check and metrics (rounded) before its figures are drawn, and the drawing's time.
     ``progress``: a bar over the simulated time of each reading's run on stderr
-    (:class:`swarm_jax.cli.terminal.SimulatedTime`).
+    (:class:`swarm_jax.cli.terminal.SimulatedTime`): ``True`` for every reading, ``"auto"``
+    for the long ones (:func:`swarm_jax.cli.terminal.wants_bar`: a program with a bar is
+    compiled at every run), ``False`` for none.
 
     Returns one record per row: ``{"reading", "variant", "dir", "paths", "metrics",
     "differs"}``, ``differs`` naming the metrics whose bits are not the row's (empty when the
@@ -281,7 +283,7 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
 
     from swarm_jax import store
     from swarm_jax.cli.sim import write_figures
-    from swarm_jax.cli.terminal import SimulatedTime, compile_clock
+    from swarm_jax.cli.terminal import SimulatedTime, compile_clock, wants_bar
     from swarm_jax.metrics import METRIC_NAMES
     from swarm_jax.names import leaf
     from swarm_jax.params import PARAM_NAMES, Params, as_arrays, flat_params, replace_flat
@@ -324,7 +326,11 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
         rows_p = np.r_[np.arange(v), np.full(-(-v // L) * L - v, v - 1)]
         pts = {k: jnp.asarray(part[k].to_numpy()[rows_p], dtype) for k in swept}
         key, values = program_reading(rd.model)  # the sweep's program and switch values
-        fn = _replay_program(key, sim, swept, progress)
+        # the runs in turn: the variants one at a time (L = 1), or the lane blocks
+        runs = len(rows_p) // L
+        bar_on = wants_bar(progress, sim.n_steps * runs * sc.batch.robot_x.shape[-1],
+                           progress is not False)
+        fn = _replay_program(key, sim, swept, bar_on)
         say(f"reading {rd.name}: compiling and running {v} variant{'' if v == 1 else 's'} "
             f"({len(rows_p)} lanes) ...")
         args = (as_arrays(base, dtype), pts, sc.batch, jnp.arange(len(rows_p), dtype=jnp.int32),
@@ -332,7 +338,7 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
                 None if values is None else as_arrays(values, dtype))
         # one variant at a time (L = 1) reports each variant's steps in turn
         bar = (SimulatedTime(sim.n_steps, float(base.sim.dt), f"reading {rd.name}",
-                             runs=len(rows_p) if L == 1 else 1) if progress else None)
+                             runs=len(rows_p) if L == 1 else 1) if bar_on else None)
         t0 = time.perf_counter()
         try:
             with compile_clock() as clock, reporting(bar):
@@ -480,7 +486,8 @@ def _run(args) -> int:
     snapshots = 5 if args.snapshots is None else args.snapshots
     done = replay_variants(d, manifest, study, rows, args.out or d / "replay", args.animate,
                            snapshots, args.record_every, say=say,
-                           progress=sys.stderr.isatty())  # a bar on a terminal only
+                           # a bar on a terminal only, for the long readings
+                           progress="auto" if sys.stderr.isatty() else False)
     status = 0
     for r in done:
         print(f"variant {r['variant']} ({r['reading']}): wrote")

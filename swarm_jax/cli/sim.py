@@ -131,7 +131,7 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
     figures. Says what it does on the ``swarm_jax`` logger, with timings; ``report(record)``
     is called once the metrics are in, before anything is drawn (``swarm-sim`` prints them
     there). Returns the record of ``metrics.json``."""
-    from swarm_jax.cli.terminal import SimulatedTime, compile_clock
+    from swarm_jax.cli.terminal import SimulatedTime, compile_clock, wants_bar
 
     built = C.build(cfg)
     n = batch_size(built.scenarios)
@@ -141,10 +141,13 @@ def run(cfg: DictConfig, out_dir: Path, report=None) -> dict:
     scn = take(built.scenarios, idx)
     log.info(what_runs(cfg, built, scn))
     log.info("compiling and running %d steps ...", built.sim.n_steps)
-    # on a terminal, a bar over the simulated time (the program then reports every
-    # sim.metric_every steps; the numbers are the same bits)
+    # on a terminal, a bar over the simulated time of a long run (the program then reports
+    # every sim.metric_every steps, the same bits, and is compiled at every run: JAX's
+    # compilation cache keeps no program with a host callback; terminal.wants_bar)
+    robot_steps = built.sim.n_steps * np.shape(scn.robot_x)[-1]
     bar = (SimulatedTime(built.sim.n_steps, float(built.params.sim.dt))
-           if sys.stderr.isatty() else None)
+           if wants_bar(cfg.get("progress", "auto"), robot_steps, sys.stderr.isatty())
+           else None)
     if built.sim.record_every > 0:  # figures and a stored run will follow
         preload()
     t0 = time.perf_counter()

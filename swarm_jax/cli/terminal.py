@@ -107,6 +107,35 @@ def metric_lines(metrics: dict) -> list[str]:
     return [f"  {k:<{width}}  {format_metric(k, v)}" for k, v in metrics.items()]
 
 
+#: ``progress: auto`` draws the bar over the simulated time for a run of at least this many
+#: robot-steps (``n_steps`` x robots, summed over the runs). A bar costs a compile: its program
+#: carries a host callback, and JAX's persistent compilation cache stores no program that
+#: does, so every run with a bar compiles its program again. Shorter runs go without one and
+#: read their program back: the paper's U-trap (4 robots, 12 000 steps: 48 000) runs in about
+#: half a second; a million robot-steps is 250 000 steps of it, or 256 robots for 3 900 steps.
+LONG_RUN_ROBOT_STEPS = 1_000_000
+
+#: The values of ``progress`` (``swarm-sim``): ``auto``, or a boolean.
+PROGRESS = ("auto", True, False)
+
+
+def check_progress(value, key: str = "progress"):
+    """``value`` if it is one of :data:`PROGRESS`; else a ``ValueError`` naming ``key``."""
+    if not (value == "auto" or isinstance(value, bool)):
+        raise ValueError(f"{key} must be auto, true or false, got {value!r}")
+    return value
+
+
+def wants_bar(setting, robot_steps: int, terminal: bool) -> bool:
+    """Whether a run draws :class:`SimulatedTime`: never off a ``terminal``; there, always for
+    ``setting`` true, never for false, and for ``auto`` when the run holds at least
+    :data:`LONG_RUN_ROBOT_STEPS` robot-steps (``robot_steps``)."""
+    check_progress(setting)
+    if not terminal or setting is False:
+        return False
+    return setting is True or robot_steps >= LONG_RUN_ROBOT_STEPS
+
+
 class SimulatedTime:
     """A bar over the simulated time of long runs (``swarm-sim``, ``swarm-replay`` on a
     terminal), drawn by tqdm on stderr: ``bar(steps)`` moves it to ``steps * dt`` seconds, the

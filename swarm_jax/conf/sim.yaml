@@ -20,6 +20,9 @@ sim:
 
 animate: false        # true: also write animation.gif
 snapshots: 5          # formation snapshots drawn on the trajectory figure
+progress: auto        # bar over the simulated time on a terminal: auto (runs of at least a
+                      # million robot-steps; a run with a bar compiles its program every time,
+                      # the compilation cache keeps none with its callback) | true | false
 
 hydra:
   run:

@@ -226,6 +226,13 @@ def build(cfg) -> Built:
     scn = scenarios(cfg.scenario, dtype)
     if "snapshots" in cfg:  # swarm-sim's figure
         _integer("snapshots", cfg.snapshots, 0)
+    if "progress" in cfg:  # swarm-sim's bar
+        from swarm_jax.cli.terminal import check_progress
+
+        try:
+            check_progress(cfg.progress)
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
     return Built(p, model, sim, scn, dtype)
 
 

@@ -174,6 +174,7 @@ class SimAppConfig:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     animate: bool = False
     snapshots: int = 5
+    progress: Any = "auto"  # the bar over the simulated time: auto | true | false
 
 
 #: One axis of a study's space: the fields of :class:`swarm_jax.space.Axis` (``name`` a dotted

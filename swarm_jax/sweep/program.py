@@ -85,8 +85,8 @@ def _chunk_program(model: ModelOptions, sim: SimOptions, swept: tuple[str, ...],
     compiles; on the lanes, a loop whose data-dependent trip counts (the connectivity metric's
     label rounds, the neighbour lists' rebuilds) are its own share's. XLA's partitioning of
     the whole chunk gave the same bits but met at every such trip (an all-reduce of the
-    loop's condition across the devices) and ran 1.2x slower on two CPU devices
-    (``python -m benchmarks.chunk_partitioning``).
+    loop's condition across the devices): the default study's chunk ran 1.24-1.35x slower so
+    on two CPU devices (``python -m benchmarks.chunk_partitioning -- sim.n_steps=4000``).
 
     Kept per process, so that a second run of the same shapes (a resume, another shard, a
     notebook rerun) reuses the compiled program instead of compiling again.

@@ -35,6 +35,7 @@ OPTIONS = {
     "O1": {"xla_backend_optimization_level": 1},
     "O2": {"xla_backend_optimization_level": 2},
     "region_copies": {"xla_cpu_copy_insertion_use_region_analysis": True},
+    "concurrency_scheduler": {"xla_cpu_enable_concurrency_optimized_scheduler": True},
     "none": None,
 }
 

@@ -503,10 +503,12 @@ def make_batch(spec: ScenarioSpec, seed: int, count: int) -> Scenario:
         raise SwarmJaxError(f"count must be an integer, got {count!r}")
     if count < 1:
         raise SwarmJaxError(f"scenario.count must be >= 1, got {count}")
-    root, draw = jax.random.PRNGKey(seed), _generator(spec)
+    root = jax.random.PRNGKey(seed)
+    inside = isinstance(root, jax.core.Tracer)  # inside a transformation (its jit's options)
+    draw = _generator(spec, top=not inside)
     blocks = [draw(_block_keys(root, np.int32(start)))
               for start in range(0, count, GENERATOR_BLOCK)]
-    if isinstance(root, jax.core.Tracer):  # inside a transformation: joined where it runs
+    if inside:  # joined where it runs
         return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs)[:count], *blocks)
     # joined and cut on the host (on_device): no program depends on the count
     return jax.tree_util.tree_map(
@@ -520,12 +522,25 @@ def _block_keys(root: jax.Array, start: jax.Array) -> jax.Array:
     return jax.vmap(lambda i: jax.random.fold_in(root, i))(start + jnp.arange(GENERATOR_BLOCK))
 
 
+#: Compiler options of the generators' programs, by backend: on the CPU, LLVM at optimisation
+#: level 1 instead of XLA's default (3). A generator runs once per study, so its program's
+#: compile is what a study waits for: 1.3-2.3 s against 2.1-3.1 s per family here, with the
+#: bits of the default's for every family, seed and dtype tried (``python -m
+#: benchmarks.generator_options``; level 0 changes some bits: LLVM contracts no multiply-adds).
+GENERATOR_OPTIONS: dict[str, dict] = {"cpu": {"xla_backend_optimization_level": 1}}
+
+
 @functools.cache
-def _generator(spec: ScenarioSpec):
+def _generator(spec: ScenarioSpec, top: bool = True):
     """The batched generator of ``spec``, ``keys (GENERATOR_BLOCK, 2) -> Scenario``, one jitted
     function per spec: a process that builds the same family twice (a study's scenario groups,
-    a notebook's cells, the tests) traces and compiles it once, not once per call."""
-    return jax.jit(jax.vmap(functools.partial(make_scenario, spec=spec)))
+    a notebook's cells, the tests) traces and compiles it once, not once per call. At the top
+    level (``top``) compiled with :data:`GENERATOR_OPTIONS`; inside another program a plain
+    ``jax.jit`` (JAX takes compiler options on the outermost jit only)."""
+    draw = jax.vmap(functools.partial(make_scenario, spec=spec))
+    if not top:
+        return jax.jit(draw)
+    return jax.jit(draw, compiler_options=GENERATOR_OPTIONS.get(jax.default_backend()))
 
 
 # ------------------------------------------------------------------------------------------

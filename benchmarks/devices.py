@@ -37,12 +37,18 @@ def _inputs(batch: int):
     return inputs(4, 10, batch, "float32")
 
 
-def _program(batch: int, steps: int):
+def _rollout(steps: int):
+    """The core case's rollout (not jitted): the one program every variant here runs."""
     from swarm_jax.params import DEFAULT_MODEL, SimOptions
-    from swarm_jax.rollout import jit, make_rollout
+    from swarm_jax.rollout import make_rollout
 
-    return jit(make_rollout(DEFAULT_MODEL, SimOptions(n_steps=steps, metric_every=10),
-                            "minor_axis"))
+    return make_rollout(DEFAULT_MODEL, SimOptions(n_steps=steps, metric_every=10), "minor_axis")
+
+
+def _program(batch: int, steps: int):
+    from swarm_jax.rollout import jit
+
+    return jit(_rollout(steps))
 
 
 def _timed(fn) -> float:
@@ -116,8 +122,7 @@ def side_by_side(batch: int, steps: int, rounds: int) -> dict:
     from jax.sharding import PartitionSpec as P
 
     from benchmarks.jax_bench import _shard
-    from swarm_jax.params import DEFAULT_MODEL, SimOptions
-    from swarm_jax.rollout import jit, make_rollout
+    from swarm_jax.rollout import jit
 
     devs = jax.devices()
     if len(devs) != 2:
@@ -126,10 +131,9 @@ def side_by_side(batch: int, steps: int, rounds: int) -> dict:
     one = jax.device_put((params, scn), devs[0])
     two = _shard((params, scn), batch)  # split along the batch, as jax_bench's two-device runs
     fn = _program(batch, steps)
-    per_device = jit(jax.shard_map(
-        make_rollout(DEFAULT_MODEL, SimOptions(n_steps=steps, metric_every=10), "minor_axis"),
-        mesh=Mesh(np.asarray(devs), ("batch",)), in_specs=(P("batch"), P("batch")),
-        out_specs=P("batch"), check_vma=False))
+    per_device = jit(jax.shard_map(_rollout(steps), mesh=Mesh(np.asarray(devs), ("batch",)),
+                                   in_specs=(P("batch"), P("batch")), out_specs=P("batch"),
+                                   check_vma=False))
     made = {"one": (fn, one), "two": (per_device, two), "two_partitioned": (fn, two)}
     progs, compile_s, args = {}, {}, {}
     for name, (f, a) in made.items():

@@ -504,7 +504,7 @@ def make_batch(spec: ScenarioSpec, seed: int, count: int) -> Scenario:
     if count < 1:
         raise SwarmJaxError(f"scenario.count must be >= 1, got {count}")
     root = jax.random.PRNGKey(seed)
-    inside = isinstance(root, jax.core.Tracer)  # inside a transformation (its jit's options)
+    inside = isinstance(root, jax.core.Tracer)  # inside a transformation: its jit's options
     draw = _generator(spec, top=not inside)
     blocks = [draw(_block_keys(root, np.int32(start)))
               for start in range(0, count, GENERATOR_BLOCK)]

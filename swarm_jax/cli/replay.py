@@ -328,8 +328,8 @@ def replay_variants(directory: Path, manifest: dict, study, rows, out_root: Path
         key, values = program_reading(rd.model)  # the sweep's program and switch values
         # the runs in turn: the variants one at a time (L = 1), or the lane blocks
         runs = len(rows_p) // L
-        bar_on = wants_bar(progress, sim.n_steps * runs * sc.batch.robot_x.shape[-1],
-                           progress is not False)
+        # (off a terminal the caller passes False: swarm-replay's _run)
+        bar_on = wants_bar(progress, sim.n_steps * runs * sc.batch.robot_x.shape[-1], True)
         fn = _replay_program(key, sim, swept, bar_on)
         say(f"reading {rd.name}: compiling and running {v} variant{'' if v == 1 else 's'} "
             f"({len(rows_p)} lanes) ...")

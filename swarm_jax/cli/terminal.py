@@ -115,14 +115,11 @@ def metric_lines(metrics: dict) -> list[str]:
 #: half a second; a million robot-steps is 250 000 steps of it, or 256 robots for 3 900 steps.
 LONG_RUN_ROBOT_STEPS = 1_000_000
 
-#: The values of ``progress`` (``swarm-sim``): ``auto``, or a boolean.
-PROGRESS = ("auto", True, False)
-
-
-def check_progress(value, key: str = "progress"):
-    """``value`` if it is one of :data:`PROGRESS`; else a ``ValueError`` naming ``key``."""
+def check_progress(value):
+    """``value`` if it is a setting of ``progress`` (``swarm-sim``): ``"auto"`` or a boolean;
+    else a ``ValueError`` naming the key."""
     if not (value == "auto" or isinstance(value, bool)):
-        raise ValueError(f"{key} must be auto, true or false, got {value!r}")
+        raise ValueError(f"progress must be auto, true or false, got {value!r}")
     return value
 
 
